@@ -1,0 +1,13 @@
+# The paper's 1.4 m tank, test 1 (no disturbance): identified model, Eq. (16): 0.1e-3 m per
+# pulse. Use with config/casts/tank.yaml.
+'/**':
+  ros__parameters:
+    depth_per_pulse: 1.0e-4
+    max_pulse_rate: 1500.0
+trajectory_publisher:
+  ros__parameters:
+    max_depth: 1.3
+sim_plant:
+  ros__parameters:
+    gain: 1.0e-4
+    noise_std: 0.005

@@ -1,0 +1,50 @@
+# Sourced by every script in scripts/: repo paths, the project venv, and safe ROS 2 defaults.
+# shellcheck shell=bash
+
+TETHER_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+TETHER_VENV="${TETHER_VENV:-$TETHER_ROOT/.venv}"
+
+# DDS must not multicast onto the machine's network: keep discovery on this host, and use a
+# domain of our own unless the caller chose one.
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( ($$ % 100) + 100 ))}"
+
+tether_python() {
+    # The ROS 2 Jazzy wheels are built for CPython 3.11.
+    local candidate
+    for candidate in python3.11 python3; do
+        if command -v "$candidate" >/dev/null 2>&1 &&
+            "$candidate" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' 2>/dev/null; then
+            echo "$candidate"
+            return 0
+        fi
+    done
+    echo "error: Python 3.11 is needed (the ROS 2 Jazzy wheels are built for it)" >&2
+    return 1
+}
+
+# ensure_venv REQUIREMENTS_FILE: create .venv on first use and (re)install when the pinned
+# requirements or the package metadata change.
+ensure_venv() {
+    local requirements="$TETHER_ROOT/requirements/$1"
+    local stamp="$TETHER_VENV/.tether_mpc-$1.sha256"
+    local wanted
+    wanted="$(cat "$TETHER_ROOT"/requirements/*.txt "$TETHER_ROOT/setup.py" | sha256sum | cut -d' ' -f1)"
+    if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$wanted" ] && [ -x "$TETHER_VENV/bin/python" ]; then
+        return 0
+    fi
+    local python
+    python="$(tether_python)" || return 1
+    if [ ! -x "$TETHER_VENV/bin/python" ]; then
+        echo "Creating $TETHER_VENV ..." >&2
+        "$python" -m venv "$TETHER_VENV" || return 1
+    fi
+    echo "Installing $1 into $TETHER_VENV ..." >&2
+    "$TETHER_VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
+        -r "$requirements" 2> >(grep -v "is ignored: it is neither a file nor a directory" >&2) \
+        || return 1
+    "$TETHER_VENV/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps \
+        --no-build-isolation -e "$TETHER_ROOT" || return 1
+    rm -f "$TETHER_VENV"/.tether_mpc-*.sha256
+    echo "$wanted" > "$stamp"
+}

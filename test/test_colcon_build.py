@@ -1,0 +1,55 @@
+# Copyright 2026 The tether_mpc authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""The package builds with colcon into a workspace as on a real ROS 2 Jazzy install."""
+
+import os
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+COLCON = Path(sys.executable).with_name('colcon')
+
+
+@pytest.mark.skipif(not COLCON.exists(), reason='colcon is installed by scripts/test.sh')
+def test_colcon_build_installs_executables_and_the_ament_index_marker(tmp_path):
+    source = tmp_path / 'src' / 'tether_mpc'
+    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(
+        '.venv', '.git', 'out', 'build', 'install', 'log', '__pycache__', '*.egg-info'))
+    env = dict(os.environ, PATH=f'{COLCON.parent}{os.pathsep}{os.environ["PATH"]}')
+    result = subprocess.run(
+        [str(COLCON), 'build', '--base-paths', 'src', '--event-handlers', 'console_direct-'],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout + result.stderr
+    install = tmp_path / 'install' / 'tether_mpc'
+    executable = install / 'lib' / 'tether_mpc' / 'sim'
+    assert executable.is_file() and os.access(executable, os.X_OK)
+    assert (install / 'share' / 'ament_index' / 'resource_index' / 'packages' /
+            'tether_mpc').is_file()
+    assert (install / 'share' / 'tether_mpc' / 'package.xml').is_file()
+    assert (install / 'share' / 'tether_mpc' / 'config' / 'casts' / 'tank.yaml').is_file()
+    # The installed executable runs from the install tree, config found under share/.
+    site = next(install.glob('lib/python3*/site-packages'))
+    run = subprocess.run(
+        [sys.executable, str(executable), '--cast',
+         str(install / 'share/tether_mpc/config/casts/tank.yaml'), '--json'],
+        env=dict(env, PYTHONPATH=str(site)), capture_output=True, text=True, timeout=120,
+        cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    assert '"true_mse_m2"' in run.stdout

@@ -1,0 +1,199 @@
+# Copyright 2026 The tether_mpc authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""DMC controller and estimator, both modes, against hand-built references (no ROS)."""
+
+import numpy as np
+import pytest
+
+from tether_mpc.core import dmc
+from tether_mpc.core.plant import PlantSettings
+from tether_mpc.core.plant import WinchPlant
+from tether_mpc.core.settings import SettingsError
+from tether_mpc.core.settings import WinchLimits
+from tether_mpc.core.step_response import consecutive_move_times
+from tether_mpc.core.step_response import dynamic_matrix
+from tether_mpc.core.step_response import StepResponse
+from tether_mpc.params import collect_parameters
+from tether_mpc.sim import simulate
+
+LIMITS = WinchLimits(max_pulse_rate=1500.0, max_pulse_accel=6000.0, depth_per_pulse=1e-4)
+TANK = ['/**.depth_per_pulse=1.0e-4', 'sim_plant.gain=1.0e-4', 'trajectory_publisher.max_depth=1.3']
+
+
+def test_paper_mode_is_unweighted_least_squares_clipped():
+    settings = dmc.DmcSettings(mode=dmc.PAPER, prediction_horizon=20, control_horizon=3)
+    estimator, controller = dmc.build(settings, LIMITS)
+    estimate = estimator.step(0.0, 0.0)
+    reference = np.linspace(0.0005, 0.01, 20)
+    a = dynamic_matrix(dmc.model_for(settings, LIMITS), 20, consecutive_move_times(3))
+    moves = np.linalg.solve(a.T @ a, a.T @ (reference - estimate.prediction[1:]))
+    assert controller.step(estimate, reference) == pytest.approx(moves[0])
+    # A large error saturates: the move is clipped to the pulse limit, nothing more.
+    assert controller.step(estimate, reference * 100.0) == 1500.0
+
+
+def test_paper_estimator_takes_the_whole_offset_and_truncates_the_ramp():
+    settings = dmc.DmcSettings(mode=dmc.PAPER, prediction_horizon=10, control_horizon=2)
+    estimator = dmc.PredictionEstimator(settings, dmc.model_for(settings, LIMITS), 1.0)
+    estimate = estimator.step(1.03, 0.0)
+    assert estimate.prediction == pytest.approx(np.full(11, 1.03))
+    estimator.predict(100.0)  # one period at 100 Hz: ramps 0.5 mm per period ahead
+    p = estimator.estimate().prediction
+    assert p[-1] == p[-2]  # truncated: the paper's fake steady state
+
+
+def test_dmc_estimator_continues_the_ramp_and_filters_noise():
+    settings = dmc.DmcSettings(prediction_horizon=10, control_horizon=2)
+    estimator = dmc.PredictionEstimator(settings, dmc.model_for(settings, LIMITS), 0.0)
+    for _ in range(30):
+        estimator.predict(100.0)
+    p = estimator.estimate().prediction
+    slope = 1e-4 * 100.0 * settings.control_period
+    assert np.diff(p) == pytest.approx(np.full(10, slope))
+    assert p[0] == pytest.approx(30 * slope)
+    before = estimator.estimate().depth
+    innovation = estimator.correct(before + 0.004)  # under jump threshold: filtered
+    assert 0.0 < estimator.estimate().depth - before < 0.5 * innovation
+    estimator.correct(estimator.estimate().depth + 0.05)  # a displacement: taken whole
+    assert estimator.estimate().depth == pytest.approx(before + 0.004 * estimator.alpha + 0.05)
+
+
+def test_alpha_beta_gains_follow_the_tracking_index():
+    low = dmc.alpha_beta_gains(0.005, 0.001, 0.05)
+    high = dmc.alpha_beta_gains(0.005, 10.0, 0.05)
+    assert 0.0 < low[0] < high[0] < 1.0 and 0.0 < low[1] < high[1] < 2.0
+
+
+def test_unconstrained_step_is_the_precomputed_gain():
+    settings = dmc.DmcSettings(prediction_horizon=50, control_horizon=5)
+    estimator, controller = dmc.build(settings, LIMITS, 0.0)
+    estimate = estimator.estimate()
+    reference = np.full(50, 0.001)
+    rate = controller.step(estimate, reference)
+    assert rate == pytest.approx(controller._gain[0] @ (reference - estimate.prediction[1:]))
+    assert controller.solves['unconstrained'] == 1 and controller.solves['qp'] == 0
+
+
+def _objective(controller, error, moves):
+    return 0.5 * moves @ controller._hessian @ moves - (controller._weighted_a @ error) @ moves
+
+
+def test_constrained_step_is_optimal_and_inside_the_limits():
+    settings = dmc.DmcSettings(prediction_horizon=60, control_horizon=6)
+    estimator, controller = dmc.build(settings, LIMITS, 0.0)
+    estimate = estimator.estimate()
+    reference = np.linspace(0.05, 3.0, 60)  # far more than the limits allow
+    rate = controller.step(estimate, reference)
+    max_move = LIMITS.max_pulse_accel * settings.control_period
+    assert controller.solves['qp'] == 1
+    assert abs(rate) <= max_move + 1e-9
+    # No random feasible plan does better than the solver's.
+    import daqp
+    error = reference - estimate.prediction[1:]
+    nu = settings.control_horizon
+    upper = np.concatenate([np.full(nu, max_move), np.full(nu, 1500.0)])
+    solution, _, flag, _ = daqp.solve(controller._hessian, -(controller._weighted_a @ error),
+                                      controller._cumulative, upper, -upper)
+    assert flag >= 1 and solution[0] == pytest.approx(rate)
+    best = _objective(controller, error, solution)
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        moves = rng.uniform(-max_move, max_move, nu)
+        if np.all(np.abs(np.cumsum(moves)) <= 1500.0):
+            assert _objective(controller, error, moves) >= best - 1e-12
+
+
+def test_a_rate_left_outside_lowered_limits_comes_back_inside():
+    settings = dmc.DmcSettings(prediction_horizon=40, control_horizon=4)
+    lowered = LIMITS.replaced(max_pulse_rate=500.0)
+    estimator, controller = dmc.build(settings, lowered, 0.0)
+    estimate = dmc.Estimate(estimator.estimate().prediction, 1400.0)
+    assert abs(controller.step(estimate, np.full(40, 1.0))) <= 500.0
+
+
+@pytest.mark.parametrize('mode', [dmc.PAPER, dmc.DMC])
+def test_commanded_rate_never_exceeds_the_limits(mode):
+    plan = {'segments': [{'depth': 1.2, 'move_time': 3.0, 'hold_time': 2.0},
+                         {'depth': 0.0, 'move_time': 3.0}]}
+    run = simulate(plan, collect_parameters([], TANK + ['sim_plant.noise_std=0.02']), mode)
+    assert np.max(np.abs(run.commanded_rate)) <= 1500.0
+    assert np.max(np.abs(run.pulse_rate)) <= 1500.0
+    assert run.summary['time_at_limit_s'] > 0.0  # the test does reach the limit
+    if mode == dmc.DMC:
+        max_move = 6000.0 * 0.05
+        changes = np.abs(np.diff(np.concatenate([[0.0], run.commanded_rate])))
+        assert np.max(changes) <= max_move + 1e-6
+
+
+@pytest.mark.parametrize('factor', [0.5, 0.7, 1.4, 2.0])
+def test_dmc_holds_without_drift_or_oscillation_under_gain_error(factor):
+    plan = {'segments': [{'depth': 0.8, 'move_time': 8.0, 'hold_time': 60.0}]}
+    overrides = TANK + [f'sim_plant.gain={1e-4 * factor}']
+    run = simulate(plan, collect_parameters([], overrides), dmc.DMC)
+    last = run.time > run.time[-1] - 30.0
+    error = run.true_depth[last] - 0.8
+    assert abs(np.mean(error)) < 0.002          # no offset, no drift
+    assert np.max(np.abs(error)) < 0.01         # no sustained oscillation
+    first_half, second_half = np.array_split(error, 2)
+    assert abs(np.mean(second_half) - np.mean(first_half)) < 0.002
+    assert np.std(run.pulse_rate[last]) < 150.0  # the motor is not hunting
+
+
+def test_raw_noisy_step_response_degrades_paper_tracking():
+    # Open-loop test at 500 Hz on the tank plant with 5 mm noise, as the paper recorded it.
+    period, horizon = 0.05, 150
+    plant = WinchPlant(PlantSettings(gain=1e-4, noise_std=0.005, seed=7), LIMITS, period)
+    depth = [plant.measured_depth] + [plant.step(500.0) for _ in range(horizon)]
+    noisy = StepResponse.from_samples(depth, 500.0, period)
+    plan = {'segments': [{'depth': 0.5, 'move_time': 8.0, 'hold_time': 5.0},
+                         {'depth': 0.25, 'move_time': 4.0, 'hold_time': 8.0}]}
+    parameters = collect_parameters([], TANK)
+    smooth = simulate(plan, parameters, dmc.PAPER)
+    degraded = simulate(plan, parameters, dmc.PAPER, model=noisy)
+    assert degraded.summary['true_mse_m2'] > 2.0 * smooth.summary['true_mse_m2']
+
+
+def test_paper_mode_falls_behind_on_the_deep_cast_where_the_limit_binds():
+    from tether_mpc.compare import config_dir
+    from tether_mpc.params import load_cast
+    folder = config_dir()
+    run = simulate(load_cast(folder / 'casts/deep.yaml'),
+                   collect_parameters([folder / 'bench.yaml']), dmc.PAPER)
+    at_limit = np.abs(run.pulse_rate) >= 1500.0
+    lag = run.setpoint - run.true_depth
+    descent = (run.time > 2.0) & (run.time < 16.0)
+    assert run.summary['time_at_limit_s'] > 5.0
+    assert np.max(lag[descent & at_limit]) > 0.5       # well behind while saturated
+    deep_part = descent & (run.setpoint > 6.0)
+    assert np.mean(lag[deep_part]) > 0.3                # behind between 6 and 10 m
+
+
+def test_settings_refuse_bad_values_with_a_clear_message():
+    with pytest.raises(SettingsError, match='control_horizon .* must not exceed'):
+        dmc.DmcSettings(prediction_horizon=5, control_horizon=6)
+    with pytest.raises(SettingsError, match='mode: .* is not one of dmc, paper'):
+        dmc.DmcSettings(mode='pid')
+    with pytest.raises(SettingsError, match='control_period: 0.0 s is below the minimum'):
+        dmc.DmcSettings(control_period=0.0)
+    with pytest.raises(SettingsError, match='move_weight: must be finite'):
+        dmc.DmcSettings(move_weight=float('nan'))
+    with pytest.raises(SettingsError, match='prediction_horizon: expected a whole number'):
+        dmc.DmcSettings(prediction_horizon='many')
+    with pytest.raises(SettingsError, match='model_lag .* is too long'):
+        dmc.DmcSettings(model_lag=5.0, prediction_horizon=20)
+    with pytest.raises(ValueError, match='reference must hold 150 setpoints'):
+        estimator, controller = dmc.build(dmc.DmcSettings(), LIMITS)
+        controller.step(estimator.estimate(), np.zeros(3))

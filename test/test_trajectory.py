@@ -1,0 +1,109 @@
+# Copyright 2026 The tether_mpc authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""Cubic trajectory and cast-plan validation, against hand-derived values (no ROS)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tether_mpc.core.settings import WinchLimits
+from tether_mpc.core.trajectory import CastPlanError
+from tether_mpc.core.trajectory import cubic_coefficients
+from tether_mpc.core.trajectory import DONE
+from tether_mpc.core.trajectory import HOLDING
+from tether_mpc.core.trajectory import minimum_move_time
+from tether_mpc.core.trajectory import MOVING
+from tether_mpc.core.trajectory import Trajectory
+from tether_mpc.core.trajectory import TrajectorySettings
+
+LIMITS = WinchLimits(max_pulse_rate=1500.0, max_pulse_accel=6000.0, depth_per_pulse=0.5e-3)
+
+
+def test_cubic_coefficients_of_the_paper_figure_8():
+    # 0 -> 10 m over 20 s: a2 = 3 * 10 / 400 = 0.075, a3 = -2 * 10 / 8000 = -0.0025.
+    assert cubic_coefficients(0.0, 10.0, 20.0) == pytest.approx((0.0, 0.0, 0.075, -0.0025))
+
+
+def test_setpoint_matches_the_cubic_and_its_peak_speed():
+    trajectory = Trajectory({'start_depth': 0.0,
+                             'segments': [{'depth': 10.0, 'move_time': 20.0}]}, LIMITS)
+    t = np.linspace(0.0, 20.0, 201)
+    a0, a1, a2, a3 = cubic_coefficients(0.0, 10.0, 20.0)
+    assert trajectory.setpoint(t) == pytest.approx(a0 + a1 * t + a2 * t ** 2 + a3 * t ** 3)
+    speed = np.gradient(trajectory.setpoint(t), t)
+    assert speed.max() == pytest.approx(1.5 * 10.0 / 20.0, rel=1e-3)  # at t = tf / 2
+    assert speed[0] == pytest.approx(0.0, abs=1e-2) and speed[-1] == pytest.approx(0.0, abs=1e-2)
+    assert trajectory.setpoint(-1.0) == 0.0 and trajectory.setpoint(99.0) == 10.0
+
+
+def test_segments_join_at_rest_with_holds_and_phases():
+    plan = {'start_depth': 0.0, 'segments': [
+        {'depth': 5.0, 'move_time': 10.0, 'hold_time': 4.0},
+        {'depth': 3.0, 'move_time': 6.0, 'hold_time': 2.0}]}
+    trajectory = Trajectory(plan, LIMITS)
+    assert trajectory.duration == 22.0
+    assert trajectory.setpoint([10.0, 12.0, 14.0]) == pytest.approx([5.0, 5.0, 5.0])
+    assert trajectory.setpoint(17.0) == pytest.approx(4.0)  # half way down from 5 to 3
+    assert trajectory.phase(5.0) == (MOVING, 1)
+    assert trajectory.phase(11.0) == (HOLDING, 1)
+    assert trajectory.phase(15.0) == (MOVING, 2)
+    assert trajectory.phase(21.0) == (HOLDING, 2)
+    assert trajectory.phase(22.0) == (DONE, 2)
+    mask = trajectory.hold_mask([5.0, 11.0, 15.0, 21.0, 23.0])
+    assert mask.tolist() == [False, True, False, True, False]
+
+
+def test_preview_is_the_next_setpoints():
+    trajectory = Trajectory({'segments': [{'depth': 2.0, 'move_time': 4.0}]}, LIMITS)
+    assert trajectory.preview(1.0, 0.5, 3) == pytest.approx(trajectory.setpoint([1.5, 2.0, 2.5]))
+
+
+def test_auto_move_time_respects_speed_and_acceleration_limits():
+    settings = TrajectorySettings(max_depth=20.0, speed_fraction=0.5)
+    trajectory = Trajectory({'segments': [{'depth': 10.0}]}, LIMITS, settings)
+    v, a = 0.5 * 0.75, 0.5 * 3.0  # half of 1500 Hz and 6000 Hz/s at 0.5 mm per pulse
+    tf = trajectory.segments[0].move_time
+    assert tf == pytest.approx(max(1.5 * 10.0 / v, math.sqrt(6.0 * 10.0 / a)))
+    assert 1.5 * 10.0 / tf <= v + 1e-12 and 6.0 * 10.0 / tf ** 2 <= a + 1e-12
+    # A short move is bound by acceleration instead of speed.
+    assert minimum_move_time(0.01, v, a) == pytest.approx(math.sqrt(6.0 * 0.01 / a))
+    assert minimum_move_time(0.0, v, a) == 0.0
+
+
+@pytest.mark.parametrize('plan, message', [
+    ({'segments': [{'depth': -1.0}]}, 'segment 1: depth -1.0 m is above the surface'),
+    ({'segments': [{'depth': 1.0}, {'depth': float('nan')}]}, 'segment 2: depth must be finite'),
+    ({'segments': [{'depth': 11.0}]}, 'segment 1: depth 11.0 m is past the maximum depth 10.0'),
+    ({'segments': [{'depth': 1.0, 'move_time': 0.0}]}, 'segment 1: move_time must be positive'),
+    ({'segments': [{'depth': 1.0, 'move_time': -2.0}]}, 'segment 1: move_time must be positive'),
+    ({'segments': [{'depth': 1.0}, {'depth': 2.0, 'hold_time': -1.0}]},
+     'segment 2: hold_time must not be negative'),
+    ({'segments': [{'depth': 1.0, 'speed': 3.0}]}, 'segment 1: unknown key(s) speed'),
+    ({'segments': [{'move_time': 3.0}]}, 'segment 1: depth is missing'),
+    ({'segments': [{'depth': 'deep'}]}, 'segment 1: depth must be a number'),
+    ({'segments': [{'depth': 1.0, 'move_time': float('inf')}]},
+     'segment 1: move_time must be finite'),
+    ({'segments': []}, 'segments must be a non-empty list'),
+    ({'segments': [{'depth': 1.0}], 'name': 'x'}, 'unknown key(s) name'),
+    ({'start_depth': -0.5, 'segments': [{'depth': 1.0}]}, 'start_depth -0.5 m is above'),
+    ([1, 2], 'cast plan must be a mapping'),
+    ({'segments': [5.0]}, 'segment 1: must be a mapping'),
+])
+def test_bad_plans_are_refused_naming_the_segment(plan, message):
+    with pytest.raises(CastPlanError) as error:
+        Trajectory(plan, LIMITS)
+    assert message in str(error.value)

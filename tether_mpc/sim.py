@@ -1,0 +1,188 @@
+# Copyright 2026 The tether_mpc authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+
+"""
+Offline closed-loop simulator: the nodes' core logic in one process, far faster than real time.
+
+Usage::
+
+    python -m tether_mpc.sim --cast CAST.yaml [--params PARAMS.yaml] [--controller paper|dmc]
+        [--set NODE.PARAM=VALUE]... [--seed N] [--duration S] [--json] [--plot FILE.png]
+
+Each node's settings come from its own section of the parameter file, as the running stack's
+do, so an offline run and an online run of the same files agree.
+"""
+
+import argparse
+from dataclasses import dataclass
+import json
+import math
+import sys
+
+import numpy as np
+
+from .core import dmc
+from .core.metrics import summarize
+from .core.plant import PlantSettings
+from .core.plant import WinchPlant
+from .core.settings import SettingsError
+from .core.settings import WinchLimits
+from .core.stepper import PulseLimiter
+from .core.trajectory import CastPlanError
+from .core.trajectory import Trajectory
+from .core.trajectory import TrajectorySettings
+from .params import check_nodes
+from .params import collect_parameters
+from .params import load_cast
+from .params import node_settings
+
+
+@dataclass
+class SimulationRun:
+    """A finished run: the recorded signals and their summary."""
+
+    time: np.ndarray            # s
+    setpoint: np.ndarray        # m
+    measured_depth: np.ndarray  # m
+    true_depth: np.ndarray      # m
+    pulse_rate: np.ndarray      # Hz, applied by the motor from each sample to the next
+    commanded_rate: np.ndarray  # Hz, as the controller asked
+    hold_mask: np.ndarray       # bool
+    max_pulse_rate: float       # Hz
+    summary: dict
+
+
+def simulate(plan, parameters=None, controller=None, seed=None, duration=None, model=None):
+    """
+    Run a cast plan in closed loop.
+
+    Parameters
+    ----------
+    plan : dict
+        Cast plan (see :class:`tether_mpc.core.trajectory.Trajectory`).
+    parameters : dict, optional
+        Merged parameters ``{node: {param: value}}``
+        (:func:`tether_mpc.params.collect_parameters`).
+    controller : str, optional
+        ``'dmc'`` or ``'paper'``; overrides ``dmc_controller.mode``.
+    seed : int, optional
+        Overrides ``sim_plant.seed``.
+    duration : float, optional
+        Length of the run, s; by default the plan's length.
+    model : StepResponse, optional
+        Step-response model for the controller instead of the one its settings describe.
+
+    Returns
+    -------
+    SimulationRun
+
+    """
+    parameters = parameters or {}
+    check_nodes(parameters)
+    trajectory_cfg = node_settings(parameters, 'trajectory_publisher')
+    controller_cfg = node_settings(parameters, 'dmc_controller')
+    stepper_limits = node_settings(parameters, 'stepper_pfm')[WinchLimits]
+    plant_cfg = node_settings(parameters, 'sim_plant')
+    settings = controller_cfg[dmc.DmcSettings]
+    if controller is not None:
+        settings = settings.replaced(mode=controller)
+    plant_settings = plant_cfg[PlantSettings]
+    if seed is not None:
+        plant_settings = plant_settings.replaced(seed=seed)
+
+    period = settings.control_period
+    horizon = settings.prediction_horizon
+    trajectory = Trajectory(plan, trajectory_cfg[WinchLimits],
+                            trajectory_cfg[TrajectorySettings])
+    plant = WinchPlant(plant_settings, plant_cfg[WinchLimits], period)
+    stepper = PulseLimiter(stepper_limits)
+    estimator, dmc_controller = dmc.build(settings, controller_cfg[WinchLimits],
+                                          plant.measured_depth, model)
+    run_time = trajectory.end_time if duration is None else float(duration)
+    if not (math.isfinite(run_time) and run_time > 0.0):
+        raise SettingsError(f'duration must be a positive number of seconds, got {duration!r}')
+    steps = int(math.ceil(run_time / period - 1e-9))
+
+    time = period * np.arange(steps)
+    columns = np.zeros((4, steps))  # measured, true, applied, commanded
+    estimate = estimator.estimate()
+    for k in range(steps):
+        command = dmc_controller.step(estimate, trajectory.preview(time[k], period, horizon))
+        applied = stepper.step(command, period)
+        columns[:, k] = plant.measured_depth, plant.depth, applied, command
+        measured = plant.step(applied)
+        estimate = estimator.step(measured, applied)
+    measured, true_depth, applied, commanded = columns
+    setpoint = trajectory.setpoint(time)
+    hold_mask = trajectory.hold_mask(time)
+    limit = stepper_limits.max_pulse_rate
+    summary = summarize(time, setpoint, measured, applied, limit, true_depth, hold_mask)
+    summary.update(controller=settings.mode, seed=plant_settings.seed,
+                   control_period_s=period, qp_solves=dmc_controller.solves['qp'],
+                   qp_fallbacks=dmc_controller.solves['fallback'])
+    return SimulationRun(time, setpoint, measured, true_depth, applied, commanded, hold_mask,
+                         limit, summary)
+
+
+def _parser():
+    parser = argparse.ArgumentParser(
+        prog='python -m tether_mpc.sim',
+        description='Run a cast plan through the DMC loop offline (no ROS), faster than real '
+                    'time, and print its metrics.')
+    parser.add_argument('--cast', required=True, help='cast plan YAML file')
+    parser.add_argument('--params', action='append', default=[],
+                        help='ROS 2 parameter file (config/tether_mpc.yaml format); repeatable')
+    parser.add_argument('--controller', choices=(dmc.DMC, dmc.PAPER),
+                        help='controller mode (default: dmc_controller.mode)')
+    parser.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                        help='override one parameter, value as YAML; repeatable')
+    parser.add_argument('--seed', type=int, help='sensor noise seed (sim_plant.seed)')
+    parser.add_argument('--duration', type=float, help='run length, s (default: the plan)')
+    parser.add_argument('--json', action='store_true', help='print the summary as JSON')
+    parser.add_argument('--plot', metavar='FILE.png', help='write a plot of the run')
+    return parser
+
+
+def _print_table(summary, stream):
+    width = max(len(key) for key in summary)
+    for key, value in summary.items():
+        text = f'{value:.6g}' if isinstance(value, float) else str(value)
+        print(f'{key:<{width}}  {text}', file=stream)
+
+
+def main(argv=None):
+    """Command-line entry point; returns the exit status."""
+    args = _parser().parse_args(argv)
+    try:
+        plan = load_cast(args.cast)
+        parameters = collect_parameters(args.params, args.set)
+        run = simulate(plan, parameters, args.controller, args.seed, args.duration)
+    except (CastPlanError, SettingsError) as error:
+        print(f'error: {error}', file=sys.stderr)
+        return 2
+    run.summary['cast'] = args.cast
+    if args.plot:
+        from .plotting import plot_runs
+        plot_runs([(run.summary['controller'], run)], args.plot, title=args.cast)
+        run.summary['plot'] = args.plot
+    if args.json:
+        print(json.dumps(run.summary, sort_keys=True))
+    else:
+        _print_table(run.summary, sys.stdout)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
