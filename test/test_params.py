@@ -18,8 +18,6 @@
 from pathlib import Path
 
 import pytest
-import yaml
-
 from tether_mpc.core.settings import SettingsError
 from tether_mpc.core.settings import WinchLimits
 from tether_mpc.params import collect_parameters
@@ -28,6 +26,7 @@ from tether_mpc.params import node_settings
 from tether_mpc.params import parse_override
 from tether_mpc.params import read_parameter_file
 from tether_mpc.params import WILDCARD
+import yaml
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 

@@ -66,6 +66,8 @@ def run_shipped(seed=None):
     for name, cast, params, table2_mse in SHIPPED_RUNS:
         runs = compare(load_cast(folder / cast), collect_parameters([folder / params]), seed)
         yield name, table2_mse, runs
+
+
 FIGURES = ('mse_m2', 'true_mse_m2', 'rmse_m', 'max_abs_error_m', 'hold_rmse_m',
            'max_abs_pulse_rate_hz', 'pulse_rate_tv_hz', 'pulses', 'time_at_limit_s')
 
