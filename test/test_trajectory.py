@@ -86,7 +86,7 @@ def test_auto_move_time_respects_speed_and_acceleration_limits():
 
 @pytest.mark.parametrize('plan, message', [
     ({'segments': [{'depth': -1.0}]}, 'segment 1: depth -1.0 m is above the surface'),
-    ({'segments': [{'depth': 1.0}, {'depth': float('nan')}]}, 'segment 2: depth must be finite'),
+    ({'segments': [{'depth': 1.0}, {'depth': float('nan')}]}, 'segment 2: depth: must be finite'),
     ({'segments': [{'depth': 11.0}]}, 'segment 1: depth 11.0 m is past the maximum depth 10.0'),
     ({'segments': [{'depth': 1.0, 'move_time': 0.0}]}, 'segment 1: move_time must be positive'),
     ({'segments': [{'depth': 1.0, 'move_time': -2.0}]}, 'segment 1: move_time must be positive'),
@@ -94,13 +94,13 @@ def test_auto_move_time_respects_speed_and_acceleration_limits():
      'segment 2: hold_time must not be negative'),
     ({'segments': [{'depth': 1.0, 'speed': 3.0}]}, 'segment 1: unknown key(s) speed'),
     ({'segments': [{'move_time': 3.0}]}, 'segment 1: depth is missing'),
-    ({'segments': [{'depth': 'deep'}]}, 'segment 1: depth must be a number'),
+    ({'segments': [{'depth': 'deep'}]}, 'segment 1: depth: expected a number'),
     ({'segments': [{'depth': 1.0, 'move_time': float('inf')}]},
-     'segment 1: move_time must be finite'),
+     'segment 1: move_time: must be finite'),
     ({'segments': []}, 'segments must be a non-empty list'),
     ({'segments': [{'depth': 1.0}], 'name': 'x'}, 'unknown key(s) name'),
     ({'start_depth': -0.5, 'segments': [{'depth': 1.0}]}, 'start_depth -0.5 m is above'),
-    ([1, 2], 'cast plan must be a mapping'),
+    ([1, 2], 'cast plan: must be a mapping'),
     ({'segments': [5.0]}, 'segment 1: must be a mapping'),
 ])
 def test_bad_plans_are_refused_naming_the_segment(plan, message):

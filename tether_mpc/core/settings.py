@@ -83,6 +83,21 @@ def setting(default, unit, description, low=None, high=None, choices=(), runtime
     return field(default=default, metadata={'spec': spec})
 
 
+def finite_number(name, value, error=None):
+    """
+    Return ``value`` as a finite float, or raise ``error`` (SettingsError) naming ``name``.
+
+    Booleans are refused although Python counts them as numbers.
+    """
+    error = error or SettingsError
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise error(f'{name}: expected a number, got {value!r}')
+    value = float(value)
+    if not math.isfinite(value):
+        raise error(f'{name}: must be finite, got {value!r}')
+    return value
+
+
 def _coerce(name, value, default):
     """Convert ``value`` to the type of ``default`` or raise SettingsError."""
     if isinstance(default, bool):
@@ -96,12 +111,7 @@ def _coerce(name, value, default):
             raise SettingsError(f'{name}: expected a whole number, got {value!r}')
         return value
     if isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise SettingsError(f'{name}: expected a number, got {value!r}')
-        value = float(value)
-        if not math.isfinite(value):
-            raise SettingsError(f'{name}: must be finite, got {value!r}')
-        return value
+        return finite_number(name, value)
     if isinstance(default, str):
         if not isinstance(value, str):
             raise SettingsError(f'{name}: expected text, got {value!r}')

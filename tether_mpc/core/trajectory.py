@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 
+from .settings import finite_number
 from .settings import setting
 from .settings import Settings
 from .settings import SettingsError
@@ -103,12 +104,17 @@ class Segment:
 
 
 def _number(where, key, value):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise CastPlanError(f'{where}: {key} must be a number, got {value!r}')
-    value = float(value)
-    if not math.isfinite(value):
-        raise CastPlanError(f'{where}: {key} must be finite, got {value!r}')
-    return value
+    return finite_number(f'{where}: {key}', value, CastPlanError)
+
+
+def _check_mapping(where, value, keys):
+    """Refuse anything but a mapping whose keys are all among ``keys``."""
+    if not isinstance(value, dict):
+        raise CastPlanError(f'{where}: must be a mapping with {", ".join(keys)}, got {value!r}')
+    unknown = sorted(set(value) - set(keys))
+    if unknown:
+        raise CastPlanError(f'{where}: unknown key(s) {", ".join(map(str, unknown))} '
+                            f'(allowed: {", ".join(keys)})')
 
 
 def _check_depth(where, key, depth, max_depth):
@@ -161,13 +167,7 @@ class Trajectory:
         return self.settings.speed_fraction * self.limits.max_accel
 
     def _resolve(self, plan):
-        if not isinstance(plan, dict):
-            raise CastPlanError(f'cast plan must be a mapping with {", ".join(PLAN_KEYS)}, '
-                                f'got {type(plan).__name__}')
-        unknown = sorted(set(plan) - set(PLAN_KEYS))
-        if unknown:
-            raise CastPlanError(f'cast plan: unknown key(s) {", ".join(map(str, unknown))} '
-                                f'(allowed: {", ".join(PLAN_KEYS)})')
+        _check_mapping('cast plan', plan, PLAN_KEYS)
         max_depth = self.settings.max_depth
         depth = _number('cast plan', 'start_depth', plan.get('start_depth', 0.0))
         _check_depth('cast plan', 'start_depth', depth, max_depth)
@@ -177,13 +177,7 @@ class Trajectory:
         t = self.start_time
         for index, raw in enumerate(raw_segments, start=1):
             where = f'segment {index}'
-            if not isinstance(raw, dict):
-                raise CastPlanError(f'{where}: must be a mapping with {", ".join(SEGMENT_KEYS)}, '
-                                    f'got {raw!r}')
-            unknown = sorted(set(raw) - set(SEGMENT_KEYS))
-            if unknown:
-                raise CastPlanError(f'{where}: unknown key(s) {", ".join(map(str, unknown))} '
-                                    f'(allowed: {", ".join(SEGMENT_KEYS)})')
+            _check_mapping(where, raw, SEGMENT_KEYS)
             if 'depth' not in raw:
                 raise CastPlanError(f'{where}: depth is missing')
             target = _number(where, 'depth', raw['depth'])
