@@ -36,6 +36,8 @@ from .params import load_cast
 from .sim import simulate
 
 MODES = (PAPER, DMC)
+FIGURES = ('mse_m2', 'true_mse_m2', 'rmse_m', 'max_abs_error_m', 'hold_rmse_m',
+           'max_abs_pulse_rate_hz', 'pulse_rate_tv_hz', 'pulses', 'time_at_limit_s')
 
 # The shipped runs of the paper: name, cast, parameter file, and the paper's Table 2 MSE (m^2)
 # for the matching tank test (None for the simulated bench casts).
@@ -66,10 +68,6 @@ def run_shipped(seed=None):
     for name, cast, params, table2_mse in SHIPPED_RUNS:
         runs = compare(load_cast(folder / cast), collect_parameters([folder / params]), seed)
         yield name, table2_mse, runs
-
-
-FIGURES = ('mse_m2', 'true_mse_m2', 'rmse_m', 'max_abs_error_m', 'hold_rmse_m',
-           'max_abs_pulse_rate_hz', 'pulse_rate_tv_hz', 'pulses', 'time_at_limit_s')
 
 
 def compare(plan, parameters, seed=None):

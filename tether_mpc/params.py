@@ -140,6 +140,11 @@ def node_parameters(merged, node):
     return values
 
 
+def _known_names(classes):
+    """Return the set of parameter names the settings ``classes`` declare."""
+    return set().union(*(cls.specs() for cls in classes))
+
+
 def node_settings(merged, node):
     """
     Build the settings objects of one node from merged parameters.
@@ -159,7 +164,7 @@ def node_settings(merged, node):
         raise SettingsError(f'unknown node {node!r} (known: {", ".join(NODE_SETTINGS)})')
     classes = NODE_SETTINGS[node]
     values = node_parameters(merged, node)
-    known = set().union(*(cls.specs() for cls in classes))
+    known = _known_names(classes)
     own = merged.get(node, {})
     unknown = sorted(name for name in own if name not in known)
     if unknown:
@@ -179,8 +184,8 @@ def check_nodes(merged):
         if node != WILDCARD and node not in NODE_SETTINGS:
             raise SettingsError(f'unknown node {node!r} in parameters (known: '
                                 f'{", ".join(NODE_SETTINGS)})')
-    known = set().union(*(cls.specs() for classes in NODE_SETTINGS.values() for cls in classes))
-    unknown = sorted(set(merged.get(WILDCARD, {})) - known)
+    every_class = [cls for classes in NODE_SETTINGS.values() for cls in classes]
+    unknown = sorted(set(merged.get(WILDCARD, {})) - _known_names(every_class))
     if unknown:
         raise SettingsError(f'{WILDCARD}: unknown parameter(s) {", ".join(unknown)}')
 

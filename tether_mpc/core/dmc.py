@@ -130,11 +130,16 @@ class Estimate:
         return float(self.prediction[0])
 
 
+def model_gain(settings, limits):
+    """Return the model's depth per pulse, m: ``model_gain``, or ``depth_per_pulse`` if 0."""
+    return settings.model_gain or limits.depth_per_pulse
+
+
 def model_for(settings, limits):
     """Return the step-response model that ``settings`` describe."""
-    gain = settings.model_gain or limits.depth_per_pulse
     return StepResponse.from_transfer_function(
-        gain, settings.control_period, settings.prediction_horizon, settings.model_lag)
+        model_gain(settings, limits), settings.control_period, settings.prediction_horizon,
+        settings.model_lag)
 
 
 class PredictionEstimator:
@@ -256,7 +261,6 @@ class DmcController:
         self.limits = limits
         self.model = model
         self.solves = {'unconstrained': 0, 'qp': 0, 'fallback': 0}
-        self.last_unconstrained_rate = 0.0
         self.retune(settings)
 
     def retune(self, settings):
@@ -268,7 +272,7 @@ class DmcController:
             self._gain = np.linalg.solve(a.T @ a, a.T)
             return
         a = dynamic_matrix(self.model, n, geometric_move_times(n, nu))
-        gain = settings.model_gain or self.limits.depth_per_pulse
+        gain = model_gain(settings, self.limits)
         error_weight = settings.error_weight / n
         self._hessian = error_weight * (a.T @ a) + settings.move_weight * gain ** 2 * np.eye(nu)
         self._weighted_a = error_weight * a.T
@@ -300,7 +304,6 @@ class DmcController:
         moves = self._gain @ error
         previous = estimate.pulse_rate
         limit = self.limits.max_pulse_rate
-        self.last_unconstrained_rate = previous + moves[0]
         if self.settings.mode == PAPER:
             return float(np.clip(previous + moves[0], -limit, limit))
         max_move = self.limits.max_pulse_accel * self.settings.control_period

@@ -154,7 +154,11 @@ class Trajectory:
         self.limits = limits
         self.start_time = float(start_time)
         self.segments = tuple(self._resolve(plan))
+        # Per-segment columns, built once: setpoint() runs every control step.
         self._starts = np.array([s.start_time for s in self.segments])
+        self._from = np.array([s.start_depth for s in self.segments])
+        self._to = np.array([s.depth for s in self.segments])
+        self._move_times = np.array([s.move_time for s in self.segments])
 
     @property
     def max_speed(self):
@@ -231,9 +235,7 @@ class Trajectory:
         times = np.asarray(t, dtype=float)
         index = np.clip(np.searchsorted(self._starts, times, side='right') - 1,
                         0, len(self.segments) - 1)
-        x0 = np.array([s.start_depth for s in self.segments])[index]
-        xf = np.array([s.depth for s in self.segments])[index]
-        tf = np.array([s.move_time for s in self.segments])[index]
+        x0, xf, tf = self._from[index], self._to[index], self._move_times[index]
         tau = np.clip(times - self._starts[index], 0.0, None)
         # Zero-length moves are holds: treat them as already arrived.
         frac = np.where(tf > 0.0, np.clip(tau / np.where(tf > 0.0, tf, 1.0), 0.0, 1.0), 1.0)
