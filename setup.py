@@ -39,6 +39,13 @@ setup(
     entry_points={
         'console_scripts': [
             'sim = tether_mpc.sim:main',
+            'depth_sensor = tether_mpc.nodes.depth_sensor:main',
+            'trajectory_publisher = tether_mpc.nodes.trajectory_publisher:main',
+            'dmc_controller = tether_mpc.nodes.dmc_controller:main',
+            'stepper_pfm = tether_mpc.nodes.stepper_pfm:main',
+            'sim_plant = tether_mpc.nodes.sim_plant:main',
+            'cast_monitor = tether_mpc.nodes.cast_monitor:main',
+            'winch_command = tether_mpc.nodes.winch_command:main',
         ],
     },
 )

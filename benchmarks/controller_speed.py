@@ -33,10 +33,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tether_mpc.compare import config_dir  # noqa: E402
 from tether_mpc.core import dmc  # noqa: E402
 from tether_mpc.core.settings import WinchLimits  # noqa: E402
 from tether_mpc.params import collect_parameters  # noqa: E402
+from tether_mpc.params import config_dir  # noqa: E402
 from tether_mpc.params import load_cast  # noqa: E402
 from tether_mpc.sim import simulate  # noqa: E402
 

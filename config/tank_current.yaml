@@ -6,10 +6,10 @@
   ros__parameters:
     depth_per_pulse: 1.0e-4
     max_pulse_rate: 1500.0
-trajectory_publisher:
+'/**/trajectory_publisher':
   ros__parameters:
     max_depth: 1.3
-sim_plant:
+'/**/sim_plant':
   ros__parameters:
     gain: 1.0e-4
     noise_std: 0.005

@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
-# The demo: the paper's deep cast (10 m, Figures 12-13) with both controllers, offline, and a
-# plot comparing them. Creates .venv on first use. Output goes to out/demo/ (or $1).
+# The demo: the paper's deep cast (10 m, Figures 12-13) on the running ROS 2 stack (five node
+# processes, simulated plant), scored from what the nodes published, with a plot that overlays
+# the offline simulation of the same cast. Creates .venv on first use.
+# Output in out/demo/ (or $1): summary.json, samples.csv, run.png, params.yaml, logs/.
 set -euo pipefail
 source "$(dirname "$0")/lib/env.sh"
-ensure_venv runtime.txt
 out="${1:-$TETHER_ROOT/out/demo}"
-mkdir -p "$out"
-cd "$TETHER_ROOT"
-exec "$TETHER_VENV/bin/python" -m tether_mpc.compare --cast config/casts/deep.yaml \
-    --params config/bench.yaml --plot "$out/deep_cast.png" --json-out "$out/summary.json"
+"$(dirname "$0")/run_cast.sh" --cast "$TETHER_ROOT/config/casts/deep.yaml" \
+    --params "$TETHER_ROOT/config/bench.yaml" --out "$out"
+tether_select_executables
+"$TETHER_PY" -m tether_mpc.plotting "$out" --offline --out "$out/run.png" \
+    --title "Deep cast (paper Figs. 12-13): dmc on the ROS 2 stack and offline"

@@ -168,7 +168,7 @@ def test_raw_noisy_step_response_degrades_paper_tracking():
 
 
 def test_paper_mode_falls_behind_on_the_deep_cast_where_the_limit_binds():
-    from tether_mpc.compare import config_dir
+    from tether_mpc.params import config_dir
     from tether_mpc.params import load_cast
     folder = config_dir()
     run = simulate(load_cast(folder / 'casts/deep.yaml'),

@@ -95,3 +95,18 @@ def test_malformed_overrides_and_files_are_refused(tmp_path):
         read_parameter_file(flat)
     with pytest.raises(SettingsError, match='cannot read parameter file'):
         read_parameter_file(tmp_path / 'missing.yaml')
+
+
+def test_the_defaults_file_is_what_the_code_generates():
+    from tether_mpc.params import defaults_text
+    assert (CONFIG / 'tether_mpc.yaml').read_text() == defaults_text(), (
+        'regenerate: python -m tether_mpc.params --defaults > config/tether_mpc.yaml')
+
+
+def test_a_rendered_file_reads_back_to_the_same_parameters(tmp_path):
+    from tether_mpc.params import render_parameter_file
+    merged = collect_parameters([CONFIG / 'tank_displacement.yaml'],
+                                ['dmc_controller.mode=paper', '/**.max_pulse_rate=1200'])
+    path = tmp_path / 'p.yaml'
+    path.write_text(render_parameter_file(merged, node_key='/**/{node}'))
+    assert read_parameter_file(path) == merged

@@ -114,5 +114,5 @@ def test_limiter_slews_clips_and_stops_on_nan():
 
 def test_speed_and_pulse_rate_signs():
     # Positive speed is up (REP-103); positive pulse rate pays out (down).
-    assert speed_to_pulse_rate(-0.1, LIMITS) == pytest.approx(1000.0)
-    assert pulse_rate_to_speed(1000.0, LIMITS) == pytest.approx(-0.1)
+    assert speed_to_pulse_rate(-0.1, LIMITS.depth_per_pulse) == pytest.approx(1000.0)
+    assert pulse_rate_to_speed(1000.0, LIMITS.depth_per_pulse) == pytest.approx(-0.1)

@@ -24,7 +24,6 @@ Usage::
 
 import argparse
 import json
-from pathlib import Path
 import sys
 
 from .core.dmc import DMC
@@ -32,6 +31,7 @@ from .core.dmc import PAPER
 from .core.settings import SettingsError
 from .core.trajectory import CastPlanError
 from .params import collect_parameters
+from .params import config_dir
 from .params import load_cast
 from .sim import simulate
 
@@ -48,18 +48,6 @@ SHIPPED_RUNS = (
     ('tank test 2, cross-current', 'casts/tank.yaml', 'tank_current.yaml', 0.00343450),
     ('tank test 3, displacements', 'casts/tank.yaml', 'tank_displacement.yaml', 0.00104725),
 )
-
-
-def config_dir():
-    """Return the package's config folder: the source tree's, or the installed share/ one."""
-    here = Path(__file__).resolve()
-    candidates = [here.parents[1] / 'config']
-    candidates += [parent / 'share' / 'tether_mpc' / 'config' for parent in here.parents]
-    candidates.append(Path(sys.prefix) / 'share' / 'tether_mpc' / 'config')
-    for candidate in candidates:
-        if (candidate / 'tether_mpc.yaml').is_file():
-            return candidate
-    raise FileNotFoundError('tether_mpc config folder not found (source tree or share/)')
 
 
 def run_shipped(seed=None):

@@ -22,7 +22,9 @@ node's own section overrides it, as ``--params-file`` does in ROS 2. Which setti
 node's parameters fill is declared once here, in :data:`NODE_SETTINGS`.
 """
 
+from pathlib import Path
 import re
+import sys
 
 import yaml
 
@@ -31,10 +33,17 @@ from .core.ms5837 import DepthSettings
 from .core.plant import PlantSettings
 from .core.settings import SettingsError
 from .core.settings import WinchLimits
+from .core.supervision import ControllerSupervision
+from .core.supervision import PlantNodeSettings
+from .core.supervision import PublisherSettings
+from .core.supervision import SensorCheckSettings
+from .core.supervision import StepperSettings
 from .core.trajectory import CastPlanError
 from .core.trajectory import TrajectorySettings
 
 WILDCARD = '/**'
+# Node keys written so that a node matches in any namespace (a plain `name:` key does not).
+NODE_KEY = '/**/{node}'
 
 
 class _Loader(yaml.SafeLoader):
@@ -51,14 +60,28 @@ def _load_yaml_text(text):
     return yaml.load(text, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
 
 
-# The settings classes each node declares as parameters, in declaration order.
+# The settings classes each node declares as parameters, in declaration order. The winch limits
+# are shared (the /** section); sim_plant's DepthSettings describe the simulated water.
 NODE_SETTINGS = {
-    'depth_sensor': (DepthSettings,),
-    'trajectory_publisher': (TrajectorySettings, WinchLimits),
-    'dmc_controller': (DmcSettings, WinchLimits),
-    'stepper_pfm': (WinchLimits,),
-    'sim_plant': (PlantSettings, WinchLimits),
+    'depth_sensor': (DepthSettings, SensorCheckSettings),
+    'trajectory_publisher': (TrajectorySettings, PublisherSettings, WinchLimits),
+    'dmc_controller': (DmcSettings, ControllerSupervision, WinchLimits),
+    'stepper_pfm': (StepperSettings, WinchLimits),
+    'sim_plant': (PlantSettings, PlantNodeSettings, DepthSettings, WinchLimits),
 }
+SHARED_SETTINGS = (WinchLimits,)
+
+
+def config_dir():
+    """Return the package's config folder: the source tree's, or the installed share/ one."""
+    here = Path(__file__).resolve()
+    candidates = [here.parents[1] / 'config']
+    candidates += [parent / 'share' / 'tether_mpc' / 'config' for parent in here.parents]
+    candidates.append(Path(sys.prefix) / 'share' / 'tether_mpc' / 'config')
+    for candidate in candidates:
+        if (candidate / 'tether_mpc.yaml').is_file():
+            return candidate
+    raise FileNotFoundError('tether_mpc config folder not found (source tree or share/)')
 
 
 def _read_yaml(path, what):
@@ -190,9 +213,108 @@ def check_nodes(merged):
         raise SettingsError(f'{WILDCARD}: unknown parameter(s) {", ".join(unknown)}')
 
 
+def _yaml_value(value):
+    if isinstance(value, tuple):
+        value = list(value)
+    text = yaml.safe_dump(value, default_flow_style=True, width=10 ** 6).strip()
+    return text[:-4].strip() if text.endswith('\n...') else text
+
+
+def render_parameter_file(merged, comments=False, node_key='{node}'):
+    """
+    Write merged parameters ``{node: {param: value}}`` as ROS 2 parameter-file text.
+
+    Parameters
+    ----------
+    merged : dict
+        As :func:`collect_parameters` returns; the wildcard section is written first.
+    comments : bool
+        Put each setting's description, unit and range above it.
+    node_key : str
+        How a node's key is written; ``'/**/{node}'`` matches the node in any namespace.
+
+    """
+    specs = {}
+    for classes in NODE_SETTINGS.values():
+        for cls in classes:
+            specs.update(cls.specs())
+    lines = []
+    for node in sorted(merged, key=lambda n: (n != WILDCARD, list(NODE_SETTINGS).index(n)
+                                              if n in NODE_SETTINGS else 0)):
+        key = WILDCARD if node == WILDCARD else node_key.format(node=node)
+        lines += [f"'{key}':" if key.startswith('/') else f'{key}:', '  ros__parameters:']
+        for name, value in merged[node].items():
+            spec = specs[name][1] if name in specs else None
+            if comments and spec is not None:
+                lines.append(f'    # {spec.describe()}')
+            if value == () or value == []:
+                lines.append(f'    # {name}: []  (empty by default; ROS 2 parameter files '
+                             'cannot hold an empty list)')
+            else:
+                lines.append(f'    {name}: {_yaml_value(value)}')
+        lines.append('')
+    return '\n'.join(lines)
+
+
+def default_parameters():
+    """Return every node's parameters at their defaults, the shared ones under ``/**``."""
+    merged = {WILDCARD: {}}
+    for cls in SHARED_SETTINGS:
+        merged[WILDCARD].update({k: d for k, (d, _) in cls.specs().items()})
+    for node, classes in NODE_SETTINGS.items():
+        merged[node] = {k: d for cls in classes if cls not in SHARED_SETTINGS
+                        for k, (d, _) in cls.specs().items()}
+    return merged
+
+
+DEFAULTS_HEADER = """\
+# Parameters of every tether_mpc node, at their defaults (ROS 2 --params-file format).
+# The /** section applies to every node: the winch limits several nodes need.
+# A node's own section ('/**/NODE': matches the node under any namespace) overrides it. The
+# offline simulator reads this file the same way.
+# Generated by `python -m tether_mpc.params --defaults`; a test keeps it in step with the code.
+"""
+
+
+def defaults_text():
+    """Return the text of ``config/tether_mpc.yaml``: every parameter at its default."""
+    return DEFAULTS_HEADER + render_parameter_file(default_parameters(), comments=True,
+                                                   node_key=NODE_KEY)
+
+
 def load_cast(path):
     """Read a cast plan YAML file (validated when a Trajectory is made from it)."""
     try:
         return _read_yaml(path, 'cast plan')
     except SettingsError as error:
         raise CastPlanError(str(error)) from None
+
+
+def parse_cast(text):
+    """Read a cast plan from YAML (or JSON) text, as sent on the ``cast_plan`` topic."""
+    try:
+        return _load_yaml_text(text)
+    except yaml.YAMLError as error:
+        raise CastPlanError(f'cast plan is not valid YAML: {error}') from None
+
+
+def main(argv=None):
+    """Print the defaults file (``--defaults``), or check parameter files given as arguments."""
+    args = sys.argv[1:] if argv is None else argv
+    if args == ['--defaults']:
+        print(defaults_text(), end='')
+        return 0
+    try:
+        merged = collect_parameters(args)
+        check_nodes(merged)
+        for node in NODE_SETTINGS:
+            node_settings(merged, node)
+    except SettingsError as error:
+        print(f'error: {error}', file=sys.stderr)
+        return 2
+    print('ok: ' + ', '.join(args))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -72,3 +72,66 @@ def plot_runs(runs, path, title=''):
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
+
+
+def plot_run_folder(folder, path=None, offline=False, title=None):
+    """
+    Plot a run folder written by ``scripts/run_cast.sh`` (samples.csv, params.yaml, cast.yaml).
+
+    Parameters
+    ----------
+    folder : str
+        The run folder.
+    path : str, optional
+        Output PNG; default ``folder/run.png``.
+    offline : bool
+        Also draw the offline simulator's run of the same cast and parameters.
+    title : str, optional
+        Figure title; default the folder's name.
+
+    Returns
+    -------
+    str
+        The PNG written.
+
+    """
+    import os
+
+    from .core.dmc import DmcSettings
+    from .core.settings import WinchLimits
+    from .nodes.cast_monitor import read_samples
+    from .params import collect_parameters
+    from .params import load_cast
+    from .params import node_settings
+    from .sim import simulate
+
+    parameters = collect_parameters([os.path.join(folder, 'params.yaml')])
+    limit = node_settings(parameters, 'stepper_pfm')[WinchLimits].max_pulse_rate
+    run = read_samples(os.path.join(folder, 'samples.csv'), limit)
+    label = node_settings(parameters, 'dmc_controller')[DmcSettings].mode
+    runs = [(f'{label} on ROS 2', run)]
+    if offline:
+        runs.append((f'{label} offline', simulate(load_cast(os.path.join(folder, 'cast.yaml')),
+                                                  parameters)))
+    path = path or os.path.join(folder, 'run.png')
+    plot_runs(runs, path, title=title or os.path.basename(os.path.abspath(folder)))
+    return path
+
+
+def main(argv=None):
+    """``python -m tether_mpc.plotting RUN_DIR [--out FILE.png] [--offline]``."""
+    import argparse
+    parser = argparse.ArgumentParser(prog='python -m tether_mpc.plotting',
+                                     description='Plot a run folder of scripts/run_cast.sh.')
+    parser.add_argument('folder')
+    parser.add_argument('--out', help='PNG to write (default RUN_DIR/run.png)')
+    parser.add_argument('--title', help='figure title')
+    parser.add_argument('--offline', action='store_true',
+                        help='overlay the offline simulation of the same cast and parameters')
+    args = parser.parse_args(argv)
+    print(plot_run_folder(args.folder, args.out, args.offline, args.title))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

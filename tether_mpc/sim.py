@@ -40,6 +40,7 @@ from .core.plant import WinchPlant
 from .core.settings import SettingsError
 from .core.settings import WinchLimits
 from .core.stepper import PulseLimiter
+from .core.supervision import PlantNodeSettings
 from .core.trajectory import CastPlanError
 from .core.trajectory import Trajectory
 from .core.trajectory import TrajectorySettings
@@ -104,6 +105,12 @@ def simulate(plan, parameters=None, controller=None, seed=None, duration=None, m
 
     period = settings.control_period
     horizon = settings.prediction_horizon
+    sample_period = plant_cfg[PlantNodeSettings].sample_period
+    if abs(sample_period - period) > 1e-9 * period:
+        raise SettingsError(
+            f'sim_plant.sample_period ({sample_period:g} s) differs from '
+            f'dmc_controller.control_period ({period:g} s): the offline simulator reads the '
+            'sensor once per control period, so set them equal')
     trajectory = Trajectory(plan, trajectory_cfg[WinchLimits],
                             trajectory_cfg[TrajectorySettings])
     plant = WinchPlant(plant_settings, plant_cfg[WinchLimits], period)

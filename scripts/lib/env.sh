@@ -48,3 +48,26 @@ ensure_venv() {
     rm -f "$TETHER_VENV"/.tether_mpc-*.sha256
     echo "$wanted" > "$stamp"
 }
+
+# How to start this package's executables: `ros2 run tether_mpc` when a sourced ROS 2 install
+# provides the package, otherwise the ones installed into the project venv (same lib/ layout).
+# Sets TETHER_MODE (ros2 or venv) and TETHER_PY (a python that imports the package).
+tether_select_executables() {
+    if command -v ros2 >/dev/null 2>&1 && ros2 pkg prefix tether_mpc >/dev/null 2>&1; then
+        TETHER_MODE=ros2
+        TETHER_PY=python3
+    else
+        ensure_venv runtime.txt || return 1
+        TETHER_MODE=venv
+        TETHER_PY="$TETHER_VENV/bin/python"
+    fi
+}
+
+# tether_argv NAME: set the array TETHER_ARGV to the command that starts executable NAME.
+tether_argv() {
+    if [ "$TETHER_MODE" = ros2 ]; then
+        TETHER_ARGV=(ros2 run tether_mpc "$1")
+    else
+        TETHER_ARGV=("$TETHER_VENV/lib/tether_mpc/$1")
+    fi
+}

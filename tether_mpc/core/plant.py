@@ -47,7 +47,8 @@ class PlantSettings(Settings):
     cable_angle_deg: float = setting(
         0.0, 'deg', 'Angle a cross-current holds the tether off vertical', low=0.0, high=80.0)
     displacement_times: tuple = setting(
-        (), 's', 'Start times of sudden displacements of the payload', low=0.0)
+        (), 's', 'Start times of sudden displacements of the payload, after the cast starts',
+        low=0.0)
     displacement_offsets: tuple = setting(
         (), 'm', 'How far each displacement pulls the payload up', low=-100.0, high=100.0)
     displacement_durations: tuple = setting(
@@ -91,6 +92,9 @@ class WinchPlant:
         self._events = list(zip(settings.displacement_times, settings.displacement_offsets,
                                 settings.displacement_durations))
         self.time = 0.0
+        # Plant time the displacement times count from: the cast's start (0 offline; the
+        # running stack sets it when the cast begins).
+        self.event_origin = 0.0
         self.cable_out = settings.initial_depth / self._cos
         self._speed_rate = 0.0  # pulse rate the payout actually follows, after the lag, Hz
         self.pulses = 0.0
@@ -104,8 +108,8 @@ class WinchPlant:
     @property
     def depth(self):
         """Return the true payload depth now, m (never above the surface)."""
-        offset = sum(o for start, o, length in self._events
-                     if start <= self.time < start + length)
+        t = self.time - self.event_origin
+        offset = sum(o for start, o, length in self._events if start <= t < start + length)
         return max(0.0, self.cable_out * self._cos - offset)
 
     def measure(self):

@@ -146,12 +146,8 @@ class Settings:
 
     def __post_init__(self):
         for f in fields(self):
-            spec = f.metadata.get('spec')
-            if spec is None:
-                continue
-            value = _coerce(f.name, getattr(self, f.name), f.default)
-            _check_range(f.name, value, spec)
-            object.__setattr__(self, f.name, value)
+            if 'spec' in f.metadata:
+                object.__setattr__(self, f.name, self.check_value(f.name, getattr(self, f.name)))
         self.check()
 
     def check(self):
@@ -162,6 +158,14 @@ class Settings:
         """Return ``{name: (default, Spec)}`` for every setting of the class."""
         return {f.name: (f.default, f.metadata['spec'])
                 for f in fields(cls) if 'spec' in f.metadata}
+
+    @classmethod
+    def check_value(cls, name, value):
+        """Return ``value`` converted for setting ``name``, or raise SettingsError (its range)."""
+        default, spec = cls.specs()[name]
+        value = _coerce(name, value, default)
+        _check_range(name, value, spec)
+        return value
 
     @classmethod
     def from_mapping(cls, values, strict=True):

@@ -24,14 +24,14 @@ the ``stepper_pfm`` driver and models the physical motor inside the simulated pl
 import math
 
 
-def speed_to_pulse_rate(speed_up, limits):
+def speed_to_pulse_rate(speed_up, depth_per_pulse):
     """Pulse rate (Hz, positive down) for a payload vertical speed (m/s, positive up)."""
-    return -speed_up / limits.depth_per_pulse
+    return -speed_up / depth_per_pulse
 
 
-def pulse_rate_to_speed(pulse_rate, limits):
+def pulse_rate_to_speed(pulse_rate, depth_per_pulse):
     """Payload vertical speed (m/s, positive up) for a pulse rate (Hz, positive down)."""
-    return -pulse_rate * limits.depth_per_pulse
+    return -pulse_rate * depth_per_pulse
 
 
 class PulseLimiter:

@@ -17,7 +17,8 @@ Depth setpoints: cubic segments joined at rest (paper Section 2.4).
 
 A cast plan is a start depth and a list of segments; each segment moves to a target depth in
 ``move_time`` seconds with zero speed at both ends, then holds there for ``hold_time`` seconds.
-Depth is in metres, positive down.
+Depth is in metres, positive down. A plan may also start in motion (``start_speed``), so that a
+new target given in the middle of a move continues smoothly from the setpoint's speed.
 """
 
 from dataclasses import dataclass
@@ -30,12 +31,13 @@ from .settings import setting
 from .settings import Settings
 from .settings import SettingsError
 
+WAITING = 'waiting'
 MOVING = 'moving'
 HOLDING = 'holding'
 DONE = 'done'
 
 SEGMENT_KEYS = ('depth', 'move_time', 'hold_time')
-PLAN_KEYS = ('start_depth', 'segments')
+PLAN_KEYS = ('start_depth', 'start_speed', 'segments')
 
 
 class CastPlanError(ValueError):
@@ -53,9 +55,11 @@ class TrajectorySettings(Settings):
         'the rest is left to the controller for disturbances', low=0.05, high=1.0, runtime=True)
 
 
-def cubic_coefficients(x0, xf, tf):
+def cubic_coefficients(x0, xf, tf, v0=0.0):
     """
-    Coefficients of the rest-to-rest cubic from ``x0`` to ``xf`` in ``tf`` seconds.
+    Coefficients of the cubic from ``x0`` at speed ``v0`` to rest at ``xf`` in ``tf`` seconds.
+
+    With ``v0 = 0`` this is the paper's rest-to-rest segment.
 
     Returns
     -------
@@ -66,20 +70,54 @@ def cubic_coefficients(x0, xf, tf):
     if not tf > 0.0:
         raise ValueError(f'move time must be positive, got {tf!r}')
     delta = xf - x0
-    return (x0, 0.0, 3.0 * delta / tf ** 2, -2.0 * delta / tf ** 3)
+    return (x0, v0, (3.0 * delta - 2.0 * v0 * tf) / tf ** 2, (v0 * tf - 2.0 * delta) / tf ** 3)
 
 
-def minimum_move_time(distance, max_speed, max_accel):
+def _cubic_peaks(coefficients, tf):
+    """Return the largest |speed| and |acceleration| of a cubic over ``[0, tf]``."""
+    _, a1, a2, a3 = coefficients
+    times = [0.0, tf]
+    if a3 != 0.0 and 0.0 < -a2 / (3.0 * a3) < tf:
+        times.append(-a2 / (3.0 * a3))  # where the speed peaks
+    speed = max(abs(a1 + 2.0 * a2 * t + 3.0 * a3 * t * t) for t in times)
+    accel = max(abs(2.0 * a2), abs(2.0 * a2 + 6.0 * a3 * tf))  # linear in t: ends
+    return speed, accel
+
+
+def _cubic_extremes(coefficients, tf):
+    """Return the smallest and largest value of a cubic over ``[0, tf]``."""
+    a0, a1, a2, a3 = coefficients
+    roots = np.roots([3.0 * a3, 2.0 * a2, a1]) if (a3 or a2) else []
+    times = [0.0, tf] + [r.real for r in roots if abs(r.imag) < 1e-12 and 0.0 < r.real < tf]
+    values = [a0 + a1 * t + a2 * t * t + a3 * t ** 3 for t in times]
+    return min(values), max(values)
+
+
+def minimum_move_time(distance, max_speed, max_accel, start_speed=0.0):
     """
-    Shortest rest-to-rest cubic move over ``distance`` within speed and acceleration limits.
+    Shortest cubic move over ``distance`` within speed and acceleration limits.
 
-    The cubic's peak speed is ``1.5 d / tf`` (at mid-move) and its peak acceleration is
-    ``6 d / tf^2`` (at the ends), so ``tf = max(1.5 d / v, sqrt(6 d / a))``.
+    From rest, the cubic's peak speed is ``1.5 d / tf`` (at mid-move) and its peak acceleration
+    ``6 d / tf^2`` (at the ends), so ``tf = max(1.5 d / v, sqrt(6 d / a))``. Starting at
+    ``start_speed`` (signed, in the direction of ``distance`` when positive) there is no closed
+    form: the rest-to-rest time is lengthened in 2 % steps until both limits hold.
     """
-    distance = abs(distance)
-    if distance == 0.0:
-        return 0.0
-    return max(1.5 * distance / max_speed, math.sqrt(6.0 * distance / max_accel))
+    if start_speed == 0.0:
+        distance = abs(distance)
+        if distance == 0.0:
+            return 0.0
+        return max(1.5 * distance / max_speed, math.sqrt(6.0 * distance / max_accel))
+    if abs(start_speed) > max_speed * (1.0 + 1e-9):
+        raise ValueError(f'start speed {start_speed!r} m/s is above the limit {max_speed} m/s')
+    # Room to stop first, then the rest-to-rest time from there, as a lower bound.
+    tf = max(minimum_move_time(distance, max_speed, max_accel), 2.0 * abs(start_speed) / max_accel,
+             1e-3)
+    for _ in range(400):
+        speed, accel = _cubic_peaks(cubic_coefficients(0.0, distance, tf, start_speed), tf)
+        if speed <= max_speed * (1.0 + 1e-9) and accel <= max_accel * (1.0 + 1e-9):
+            return tf
+        tf *= 1.02
+    raise ValueError(f'no cubic move of {distance} m from {start_speed} m/s fits the limits')
 
 
 @dataclass(frozen=True)
@@ -91,6 +129,14 @@ class Segment:
     move_time: float
     hold_time: float
     start_time: float
+    start_speed: float = 0.0
+
+    @property
+    def coefficients(self):
+        """Return ``(a0, a1, a2, a3)`` of the move's cubic in time since its start."""
+        if self.move_time <= 0.0:
+            return (self.depth, 0.0, 0.0, 0.0)
+        return cubic_coefficients(self.start_depth, self.depth, self.move_time, self.start_speed)
 
     @property
     def hold_start(self):
@@ -134,7 +180,8 @@ class Trajectory:
     plan : dict
         ``{'start_depth': m, 'segments': [{'depth': m, 'move_time': s, 'hold_time': s}, ...]}``;
         ``move_time`` is optional (the shortest within the limits is used), ``hold_time``
-        defaults to 0.
+        defaults to 0. ``start_speed`` (m/s, positive down, default 0) starts the first move
+        in motion.
     limits : WinchLimits
         Motor limits, from which the speed and acceleration of auto-timed moves follow.
     settings : TrajectorySettings, optional
@@ -156,9 +203,9 @@ class Trajectory:
         self.segments = tuple(self._resolve(plan))
         # Per-segment columns, built once: setpoint() runs every control step.
         self._starts = np.array([s.start_time for s in self.segments])
-        self._from = np.array([s.start_depth for s in self.segments])
         self._to = np.array([s.depth for s in self.segments])
         self._move_times = np.array([s.move_time for s in self.segments])
+        self._coefficients = np.array([s.coefficients for s in self.segments])
 
     @property
     def max_speed(self):
@@ -175,6 +222,10 @@ class Trajectory:
         max_depth = self.settings.max_depth
         depth = _number('cast plan', 'start_depth', plan.get('start_depth', 0.0))
         _check_depth('cast plan', 'start_depth', depth, max_depth)
+        speed = _number('cast plan', 'start_speed', plan.get('start_speed', 0.0))
+        if abs(speed) > self.max_speed * (1.0 + 1e-9):
+            raise CastPlanError(f'cast plan: start_speed {speed} m/s is above the planning '
+                                f'limit {self.max_speed:g} m/s')
         raw_segments = plan.get('segments')
         if not isinstance(raw_segments, (list, tuple)) or not raw_segments:
             raise CastPlanError('cast plan: segments must be a non-empty list')
@@ -186,9 +237,9 @@ class Trajectory:
                 raise CastPlanError(f'{where}: depth is missing')
             target = _number(where, 'depth', raw['depth'])
             _check_depth(where, 'depth', target, max_depth)
-            shortest = minimum_move_time(target - depth, self.max_speed, self.max_accel)
             if raw.get('move_time') is None:
-                move_time = shortest
+                move_time = minimum_move_time(target - depth, self.max_speed, self.max_accel,
+                                              speed)
             else:
                 move_time = _number(where, 'move_time', raw['move_time'])
                 if move_time <= 0.0:
@@ -196,9 +247,17 @@ class Trajectory:
             hold_time = _number(where, 'hold_time', raw.get('hold_time', 0.0))
             if hold_time < 0.0:
                 raise CastPlanError(f'{where}: hold_time must not be negative, got {hold_time} s')
-            yield Segment(depth, target, move_time, hold_time, t)
+            segment = Segment(depth, target, move_time, hold_time, t, speed)
+            if speed and move_time > 0.0:
+                # Turning round from a speed overshoots: it must stay inside the depth range.
+                low, high = _cubic_extremes(segment.coefficients, move_time)
+                if low < -1e-9 or high > max_depth + 1e-9:
+                    raise CastPlanError(
+                        f'{where}: turning round from {speed:g} m/s would take the setpoint '
+                        f'to {low if low < 0.0 else high:.3f} m, outside 0 .. {max_depth} m')
+            yield segment
             t += move_time + hold_time
-            depth = target
+            depth, speed = target, 0.0
 
     @property
     def end_time(self):
@@ -232,15 +291,28 @@ class Trajectory:
             Setpoint(s), m.
 
         """
+        value = self._evaluate(t, 0)
+        return float(value) if value.ndim == 0 else value
+
+    def speed(self, t):
+        """Setpoint speed at time(s) ``t``, m/s (positive down); 0 outside the moves."""
+        value = self._evaluate(t, 1)
+        return float(value) if value.ndim == 0 else value
+
+    def _evaluate(self, t, derivative):
         times = np.asarray(t, dtype=float)
         index = np.clip(np.searchsorted(self._starts, times, side='right') - 1,
                         0, len(self.segments) - 1)
-        x0, xf, tf = self._from[index], self._to[index], self._move_times[index]
+        tf = self._move_times[index]
         tau = np.clip(times - self._starts[index], 0.0, None)
-        # Zero-length moves are holds: treat them as already arrived.
-        frac = np.where(tf > 0.0, np.clip(tau / np.where(tf > 0.0, tf, 1.0), 0.0, 1.0), 1.0)
-        value = x0 + (xf - x0) * frac * frac * (3.0 - 2.0 * frac)
-        return float(value) if value.ndim == 0 else value
+        moving = tau < tf
+        tau = np.minimum(tau, tf)
+        a0, a1, a2, a3 = np.moveaxis(self._coefficients[index], -1, 0)
+        if derivative == 0:
+            value = a0 + tau * (a1 + tau * (a2 + tau * a3))
+            # Exactly the target once arrived (and for zero-length moves), free of rounding.
+            return np.where(moving, value, self._to[index])
+        return np.where(moving, a1 + tau * (2.0 * a2 + 3.0 * tau * a3), 0.0)
 
     def preview(self, t, period, count):
         """
@@ -261,12 +333,12 @@ class Trajectory:
         Returns
         -------
         tuple
-            ``(state, segment_number)``: state is ``'moving'``, ``'holding'`` or ``'done'``;
-            segment numbers count from 1 (0 before the start).
+            ``(state, segment_number)``: state is ``'waiting'`` (before the start),
+            ``'moving'``, ``'holding'`` or ``'done'``; segment numbers count from 1.
 
         """
         if t < self.start_time:
-            return MOVING, 0
+            return WAITING, 0
         if t >= self.end_time:
             return DONE, len(self.segments)
         index = int(np.searchsorted(self._starts, t, side='right')) - 1
@@ -283,13 +355,42 @@ class Trajectory:
         return mask
 
 
-def move_plan(from_depth, to_depth, move_time=None, hold_time=0.0):
+def resample_preview(values, spacing, offset, period, count):
+    """
+    Setpoints on a controller's grid from a preview sampled on another.
+
+    Parameters
+    ----------
+    values : array_like
+        Preview setpoints at ``0, spacing, 2 spacing, ...`` s after the preview's time, m.
+    spacing : float
+        Time between preview samples, s.
+    offset : float
+        How long after the preview's time the controller steps, s.
+    period : float
+        The controller's period, s.
+    count : int
+        Setpoints wanted, at ``offset + period``, ``offset + 2 period``, ...
+
+    Returns
+    -------
+    numpy.ndarray
+        Linearly interpolated setpoints, m; past the preview's end its last value.
+
+    """
+    values = np.asarray(values, dtype=float)
+    wanted = offset + period * np.arange(1, count + 1)
+    return np.interp(wanted, spacing * np.arange(values.size), values)
+
+
+def move_plan(from_depth, to_depth, move_time=None, hold_time=0.0, start_speed=0.0):
     """Return the cast plan of one move, as for a single depth command."""
     segment = {'depth': to_depth, 'hold_time': hold_time}
     if move_time is not None:
         segment['move_time'] = move_time
-    return {'start_depth': from_depth, 'segments': [segment]}
+    return {'start_depth': from_depth, 'start_speed': start_speed, 'segments': [segment]}
 
 
 __all__ = ['CastPlanError', 'SettingsError', 'Trajectory', 'TrajectorySettings',
-           'cubic_coefficients', 'minimum_move_time', 'move_plan', 'MOVING', 'HOLDING', 'DONE']
+           'cubic_coefficients', 'minimum_move_time', 'move_plan', 'resample_preview',
+           'WAITING', 'MOVING', 'HOLDING', 'DONE']

@@ -1,0 +1,103 @@
+# Start and stop the nodes of one buoy's stack as separate processes; sourced by the scripts
+# after env.sh. The caller sets STACK_OUT (run folder) and STACK_NAMESPACE (may be empty).
+# shellcheck shell=bash
+
+STACK_NODES=(sim_plant stepper_pfm depth_sensor dmc_controller trajectory_publisher)
+declare -A STACK_PIDS=()
+
+# stack_prepare ARGS...: check and write STACK_OUT/params.yaml (python -m tether_mpc.stack
+# arguments); sets STACK_DURATION (the cast's length, s). Exits 2 on bad input, before
+# anything starts.
+stack_prepare() {
+    mkdir -p "$STACK_OUT/logs"
+    tether_select_executables || exit 1
+    STACK_DURATION="$("$TETHER_PY" -m tether_mpc.stack --out "$STACK_OUT" "$@")" || exit 2
+    STACK_ROS_ARGS=(--ros-args --params-file "$STACK_OUT/params.yaml")
+    if [ -n "${STACK_NAMESPACE:-}" ]; then
+        STACK_ROS_ARGS+=(-r "__ns:=/${STACK_NAMESPACE#/}")
+    fi
+}
+
+# stack_start NAME [ARGS...]: start one executable in its own session (a Ctrl-C at the
+# terminal reaches only the script, which stops the nodes in a safe order).
+stack_start() {
+    local name="$1"; shift
+    tether_argv "$name"
+    setsid "${TETHER_ARGV[@]}" "$@" >"$STACK_OUT/logs/$name.log" 2>&1 &
+    STACK_PIDS[$name]=$!
+    echo "started $name (pid $!): ${TETHER_ARGV[*]} $*"
+}
+
+stack_start_nodes() {
+    local name
+    echo "ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE" \
+        "namespace=/${STACK_NAMESPACE#/} logs in $STACK_OUT/logs"
+    for name in "${STACK_NODES[@]}"; do
+        stack_start "$name" "${STACK_ROS_ARGS[@]}"
+    done
+}
+
+# stack_stop NAME...: SIGINT each, wait up to 5 s, then SIGKILL what is left.
+stack_stop() {
+    local name pid left
+    for name in "$@"; do
+        pid="${STACK_PIDS[$name]:-}"
+        if [ -n "$pid" ]; then kill -INT "$pid" 2>/dev/null || true; fi
+    done
+    for _ in $(seq 50); do
+        left=0
+        for name in "$@"; do
+            pid="${STACK_PIDS[$name]:-}"
+            if [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; then left=1; fi
+        done
+        [ "$left" = 0 ] && break
+        sleep 0.1
+    done
+    for name in "$@"; do
+        pid="${STACK_PIDS[$name]:-}"
+        [ -n "$pid" ] || continue
+        if kill -0 "$pid" 2>/dev/null; then
+            echo "$name did not stop: killing it" >&2
+            kill -KILL "$pid" 2>/dev/null || true
+        fi
+        wait "$pid" 2>/dev/null || true
+        unset "STACK_PIDS[$name]"
+    done
+}
+
+# The motor first, then everything else.
+stack_stop_all() {
+    trap - INT TERM
+    stack_stop stepper_pfm
+    stack_stop "${!STACK_PIDS[@]}"
+    echo "all nodes stopped"
+}
+
+# stack_trap_interrupt: on Ctrl-C or SIGTERM, stop everything (motor first) and exit 130.
+stack_trap_interrupt() {
+    trap 'echo "interrupted: stopping the motor first" >&2; stack_stop_all; exit 130' INT TERM
+}
+
+# stack_running: true while every node of the stack is alive; names the first dead one.
+stack_running() {
+    local name
+    for name in "${STACK_NODES[@]}"; do
+        if ! kill -0 "${STACK_PIDS[$name]}" 2>/dev/null; then
+            STACK_DEAD="$name"
+            return 1
+        fi
+    done
+}
+
+# stack_report_failures: print the log head of any node that failed; false if one did.
+stack_report_failures() {
+    local name failed=0
+    for name in "${STACK_NODES[@]}"; do
+        if grep -q "FATAL\|Traceback" "$STACK_OUT/logs/$name.log" 2>/dev/null; then
+            echo "$name failed: see $STACK_OUT/logs/$name.log" >&2
+            sed -n '1,20p' "$STACK_OUT/logs/$name.log" >&2
+            failed=1
+        fi
+    done
+    return "$failed"
+}

@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# Run one cast on the running ROS 2 stack: the five nodes as separate processes (simulated
+# plant), a monitor that scores the cast from what the nodes publish, then a clean stop.
+#
+#   scripts/run_cast.sh --cast CAST.yaml [--params P.yaml]... [--set NODE.PARAM=VALUE]...
+#                       [--namespace NS] [--out DIR] [--start-delay S] [--quiet]
+#
+# Output in DIR (default out/runs/<time>): params.yaml and cast.yaml (exactly what ran),
+# logs/<node>.log, samples.csv and summary.json. Ctrl-C stops the motor first, then the rest.
+set -euo pipefail
+source "$(dirname "$0")/lib/env.sh"
+source "$(dirname "$0")/lib/stack.sh"
+
+usage() { sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+
+cast="" STACK_NAMESPACE="" STACK_OUT="" start_delay="2.0" quiet=()
+stack_args=()
+while [ $# -gt 0 ]; do
+    case "$1" in
+        --cast) cast="${2:?--cast needs a file}"; shift 2 ;;
+        --params) stack_args+=(--params "${2:?--params needs a file}"); shift 2 ;;
+        --set) stack_args+=(--set "${2:?--set needs NODE.PARAM=VALUE}"); shift 2 ;;
+        --namespace) STACK_NAMESPACE="${2:?--namespace needs a name}"; shift 2 ;;
+        --out) STACK_OUT="${2:?--out needs a folder}"; shift 2 ;;
+        --start-delay) start_delay="${2:?--start-delay needs seconds}"; shift 2 ;;
+        --quiet) quiet=(--quiet); shift ;;
+        -h|--help) usage ;;
+        *) echo "run_cast.sh: unknown argument $1" >&2; usage ;;
+    esac
+done
+[ -n "$cast" ] || { echo "run_cast.sh: --cast is required" >&2; usage; }
+STACK_OUT="${STACK_OUT:-$TETHER_ROOT/out/runs/$(date +%Y%m%d-%H%M%S)}"
+mkdir -p "$STACK_OUT"
+STACK_OUT="$(cd "$STACK_OUT" && pwd)"
+
+stack_prepare --cast "$cast" --start-delay "$start_delay" "${stack_args[@]}"
+echo "run_cast: cast $cast (${STACK_DURATION} s) starts in ${start_delay} s; output in $STACK_OUT"
+stack_trap_interrupt
+stack_start_nodes
+timeout="$(awk -v d="$STACK_DURATION" -v s="$start_delay" 'BEGIN { print d + s + 30 }')"
+stack_start cast_monitor --out "$STACK_OUT" --params "$STACK_OUT/params.yaml" \
+    --timeout "$timeout" "${quiet[@]}" "${STACK_ROS_ARGS[@]}"
+# The monitor's progress and summary go to the terminal as well as to its log.
+tail -n +1 -f "$STACK_OUT/logs/cast_monitor.log" --pid "${STACK_PIDS[cast_monitor]}" &
+follower=$!
+
+status=0
+wait "${STACK_PIDS[cast_monitor]}" || status=$?
+unset "STACK_PIDS[cast_monitor]"
+wait "$follower" 2>/dev/null || true
+stack_stop_all
+stack_report_failures || status=1
+if [ "$status" = 0 ]; then echo "run_cast: summary in $STACK_OUT/summary.json"; fi
+exit "$status"

@@ -1,0 +1,299 @@
+# Copyright 2026 The tether_mpc authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The running stack: the package's node processes over real DDS, watched by a probe node.
+
+These take real time (a few seconds to half a minute each); they are marked ``ros``.
+"""
+
+import json
+import math
+from pathlib import Path
+import subprocess
+import time
+
+import numpy as np
+import pytest
+from rcl_interfaces.msg import Parameter as ParameterMessage
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.msg import ParameterValue
+from rcl_interfaces.srv import SetParameters
+from std_msgs.msg import Float64
+from std_msgs.msg import String
+from tether_mpc.core.trajectory import DONE
+from tether_mpc.nodes.common import COMMAND_QOS
+from tether_mpc.nodes.common import LATCHED_QOS
+from tether_mpc.nodes.common import SENSOR_QOS
+from tether_mpc.params import collect_parameters
+from tether_mpc.params import load_cast
+from tether_mpc.sim import simulate
+
+from ros_stack import executable  # noqa: I100 (the test folder's helper, not a package)
+from ros_stack import last
+from ros_stack import Probe
+from ros_stack import ros_env
+from ros_stack import Stack
+
+pytestmark = pytest.mark.ros
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / 'config'
+
+
+@pytest.fixture
+def stacks():
+    """Stacks started by a test, stopped (and their probes closed) after it."""
+    started = []
+    yield started
+    for item in started:
+        if isinstance(item, Stack):
+            item.stop()
+        else:
+            item.close()
+
+
+def run_cast_script(*args, timeout=120):
+    return subprocess.run(['bash', str(ROOT / 'scripts' / 'run_cast.sh'), '--quiet', *args],
+                          env=ros_env(), capture_output=True, text=True, timeout=timeout)
+
+
+def test_tank_cast_on_the_running_stack_is_tracked_and_agrees_with_offline(tmp_path):
+    out = tmp_path / 'run'
+    result = run_cast_script('--cast', str(CONFIG / 'casts' / 'tank.yaml'), '--params',
+                             str(CONFIG / 'tank.yaml'), '--out', str(out),
+                             '--start-delay', '1.5')
+    assert result.returncode == 0, result.stdout + result.stderr
+    online = json.loads((out / 'summary.json').read_text())
+    offline = simulate(load_cast(CONFIG / 'casts' / 'tank.yaml'),
+                       collect_parameters([CONFIG / 'tank.yaml'])).summary
+    # The paper's Table 2 reports 9.3e-4 m^2 for this run; offline dmc gives 2.5e-5.
+    assert online['mse_m2'] < 5e-5
+    assert online['mse_m2'] == pytest.approx(offline['mse_m2'], rel=0.25)
+    assert online['rmse_m'] < offline['rmse_m'] + 0.002
+    assert online['samples'] == pytest.approx(offline['samples'], abs=2)
+    assert online['pulses'] == pytest.approx(offline['pulses'], rel=0.05)
+    assert online['controller'] == 'dmc' and online['qp_fallbacks'] == 0
+    # Every node stopped, the motor first.
+    assert 'all nodes stopped' in result.stdout
+    assert 'motor stopped' in (out / 'logs' / 'stepper_pfm.log').read_text()
+    leftover = subprocess.run(['pgrep', '-f', str(out / 'params.yaml')], capture_output=True)
+    assert leftover.stdout == b''
+
+
+def _stack_with_probe(stacks, tmp_path, namespace, **kwargs):
+    stack = Stack(tmp_path / namespace.strip('/'), namespace, **kwargs)
+    stacks.append(stack)
+    probe = Probe(namespace)
+    stacks.append(probe)
+    return stack, probe
+
+
+def test_a_depth_command_mid_move_turns_smoothly_and_refused_commands_change_nothing(
+        stacks, tmp_path):
+    stack, probe = _stack_with_probe(stacks, tmp_path, '/cmd_test',
+                                     sets=['sim_plant.noise_std=0.002'])
+    setpoints = probe.record(Float64, 'depth_setpoint', COMMAND_QOS)
+    true_depth = probe.record(Float64, 'sim/true_depth', SENSOR_QOS)
+    states = probe.record(String, 'cast_state', LATCHED_QOS, lambda m: json.loads(m.data))
+    command = probe.publisher(Float64, 'depth_command', COMMAND_QOS)
+    cast = probe.publisher(String, 'cast_plan', COMMAND_QOS)
+    assert probe.wait_for_subscriber(command)
+    assert probe.spin_until(lambda: true_depth, 10.0)
+    probe.spin_for(0.5)  # the trajectory publisher has heard the depth
+    command.publish(Float64(data=3.0))
+    assert probe.spin_until(lambda: last(setpoints, 0.0) > 1.0, 10.0)
+    command.publish(Float64(data=0.5))  # while moving down fast
+    # A depth command's move ends 'done': arrived, and the setpoint stays there.
+    assert probe.spin_until(lambda: last(states, {}).get('state') == DONE
+                            and last(states)['target_depth'] == 0.5, 20.0)
+    probe.spin_for(2.0)
+    values = np.array([v for _, v in setpoints])
+    speed = np.diff(values) / 0.05
+    # Continuous in depth and in speed: no step beyond what the planning limits allow.
+    max_speed = 0.8 * 1500 * 0.5e-3
+    max_accel = 0.8 * 6000 * 0.5e-3
+    assert np.max(np.abs(speed)) < max_speed * 1.05
+    assert np.max(np.abs(np.diff(speed))) < max_accel * 0.05 * 1.5
+    assert values.max() > 1.0 and values[-1] == 0.5
+    assert abs(last(true_depth) - 0.5) < 0.02
+
+    held = len(setpoints)
+    for bad in (-1.0, 11.0, math.nan):
+        command.publish(Float64(data=bad))
+    cast.publish(String(data='segments: [{depth: 1.0, hold_time: -3}]'))
+    cast.publish(String(data='{not yaml'))
+    probe.spin_for(1.5)
+    assert {v for _, v in setpoints[held:]} == {0.5}
+    assert last(states)['plan'] == 2
+    log = stack.log('trajectory_publisher')
+    assert log.count('refused') >= 5
+    assert 'outside 0 .. 10 m' in log and 'segment 1: hold_time must not be negative' in log
+
+
+def test_two_buoys_in_two_namespaces_run_casts_at_once_without_cross_talk(tmp_path):
+    casts = {'buoy_a': {'depth': 0.3}, 'buoy_b': {'depth': 0.8}}
+    runs = {}
+    for name, segment in casts.items():
+        plan = tmp_path / f'{name}.yaml'
+        plan.write_text(json.dumps({'start_depth': 0.0, 'segments': [
+            {'depth': segment['depth'], 'hold_time': 2.0}, {'depth': 0.0}]}))
+        runs[name] = subprocess.Popen(
+            ['bash', str(ROOT / 'scripts' / 'run_cast.sh'), '--quiet', '--cast', str(plan),
+             '--namespace', name, '--out', str(tmp_path / name), '--start-delay', '1.5'],
+            env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    for name, process in runs.items():
+        output, _ = process.communicate(timeout=90)
+        assert process.returncode == 0, output
+        summary = json.loads((tmp_path / name / 'summary.json').read_text())
+        assert summary['namespace'] == f'/{name}'
+        offline = simulate(load_cast(tmp_path / f'{name}.yaml')).summary
+        assert summary['mse_m2'] == pytest.approx(offline['mse_m2'], rel=0.3)
+        samples = np.genfromtxt(tmp_path / name / 'samples.csv', delimiter=',', names=True)
+        # Each buoy went to its own depth, and only there.
+        assert samples['true_depth_m'].max() == pytest.approx(casts[name]['depth'], abs=0.05)
+
+
+def test_killing_the_controller_stops_the_stepper_within_the_watchdog_time(stacks, tmp_path):
+    stack, probe = _stack_with_probe(stacks, tmp_path, '/watchdog_test')
+    rates = probe.record(Float64, 'winch/pulse_rate', SENSOR_QOS)
+    command = probe.publisher(Float64, 'depth_command', COMMAND_QOS)
+    assert probe.wait_for_subscriber(command)
+    assert probe.spin_until(lambda: rates, 10.0)
+    probe.spin_for(0.5)
+    command.publish(Float64(data=5.0))
+    assert probe.spin_until(lambda: last(rates, 0.0) > 1000.0, 10.0)
+    killed = time.monotonic()
+    stack.kill('dmc_controller')
+    assert probe.spin_until(lambda: last(rates) == 0.0, 5.0)
+    stopped = next(t for t, v in rates if t > killed and v == 0.0)
+    # The watchdog's time: command_timeout (0.25 s), then the ramp at max_pulse_accel
+    # (at most 1500 / 6000 = 0.25 s), plus the watchdog's own 20 ms tick.
+    assert stopped - killed < 0.25 + 0.25 + 0.1
+    assert 'no winch/cmd_vel for' in stack.log('stepper_pfm')
+    probe.spin_for(0.5)
+    assert {v for t, v in rates if t > stopped} == {0.0}
+
+
+def _set_parameter(probe, node, name, value, kind):
+    client = probe.node.create_client(SetParameters, f'{node}/set_parameters')
+    assert client.wait_for_service(timeout_sec=10.0)
+    field = {ParameterType.PARAMETER_DOUBLE: 'double_value',
+             ParameterType.PARAMETER_INTEGER: 'integer_value'}[kind]
+    request = SetParameters.Request(parameters=[ParameterMessage(
+        name=name, value=ParameterValue(type=kind, **{field: value}))])
+    future = client.call_async(request)
+    assert probe.spin_until(future.done, 10.0)
+    return future.result().results[0]
+
+
+def test_bad_parameter_values_are_refused_with_a_clear_message(stacks, tmp_path):
+    result = subprocess.run(
+        [executable('dmc_controller'), '--ros-args', '-p', 'control_horizon:=500'],
+        env=ros_env(), capture_output=True, text=True, timeout=30)
+    assert result.returncode == 2
+    assert 'control_horizon: 500 moves is above the maximum 50' in result.stderr
+    assert '(range 1 .. 50)' in result.stderr
+
+    result = subprocess.run(
+        [executable('dmc_controller'), '--ros-args', '-p', 'prediction_horizon:=10'],
+        env=ros_env(), capture_output=True, text=True, timeout=30)
+    assert result.returncode == 2  # within its range, but longer than the horizon
+    assert 'must not exceed prediction_horizon' in result.stderr
+
+    result = subprocess.run(
+        [executable('trajectory_publisher'), '--ros-args', '-p', 'cast_file:=/no/such.yaml'],
+        env=ros_env(), capture_output=True, text=True, timeout=30)
+    assert result.returncode == 2 and 'cannot read cast plan /no/such.yaml' in result.stderr
+
+    stack, probe = _stack_with_probe(stacks, tmp_path, '/param_test', nodes=('dmc_controller',))
+    node = 'dmc_controller'
+    refused = _set_parameter(probe, node, 'move_weight', -1.0, ParameterType.PARAMETER_DOUBLE)
+    assert not refused.successful and 'move_weight' in refused.reason
+    read_only = _set_parameter(probe, node, 'prediction_horizon', 100,
+                               ParameterType.PARAMETER_INTEGER)
+    assert not read_only.successful and 'read-only' in read_only.reason
+    taken = _set_parameter(probe, node, 'move_weight', 0.01, ParameterType.PARAMETER_DOUBLE)
+    assert taken.successful
+    probe.spin_for(0.3)
+    assert 'move_weight set to 0.01' in stack.log(node)
+    assert stack.stop() == {node: 0}
+
+
+def test_stale_depth_commands_zero_and_the_controller_resumes_without_a_jump(stacks, tmp_path):
+    """The probe is the plant: it publishes depth, then goes silent, then comes back."""
+    from geometry_msgs.msg import Twist
+    stack, probe = _stack_with_probe(stacks, tmp_path, '/stale_test',
+                                     nodes=('dmc_controller', 'trajectory_publisher'))
+    speeds = probe.record(Twist, 'winch/cmd_vel', COMMAND_QOS, lambda m: m.linear.z)
+    status = probe.record(String, 'controller_status', LATCHED_QOS,
+                          lambda m: json.loads(m.data)['state'])
+    depth = probe.publisher(Float64, 'depth', SENSOR_QOS)
+    command = probe.publisher(Float64, 'depth_command', COMMAND_QOS)
+    assert probe.wait_for_subscriber(command)
+
+    def feed(seconds, value):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            depth.publish(Float64(data=value))
+            probe.spin_for(0.05)
+
+    feed(1.0, 1.0)
+    command.publish(Float64(data=1.2))  # a small move: the controller asks to go down
+    feed(0.5, 1.0)
+    assert last(status) == 'running' and last(speeds) < 0.0
+    probe.spin_for(0.6)  # silence
+    assert last(status) == 'depth stale' and last(speeds) == 0.0
+    assert 'no depth for 0.25 s: commanding zero speed' in stack.log('dmc_controller')
+    resumed = len(speeds)
+    feed(0.3, 1.0)
+    first = speeds[resumed][1]
+    assert last(status) == 'running'
+    # From a stop, one control period at max_pulse_accel: 6000 Hz/s * 0.05 s * 0.5 mm.
+    assert abs(first) <= 6000 * 0.05 * 0.5e-3 + 1e-9
+
+
+def test_depth_sensor_publishes_only_plausible_readings_and_tares_on_request(stacks, tmp_path):
+    from sensor_msgs.msg import FluidPressure
+    from std_msgs.msg import Empty
+    stack, probe = _stack_with_probe(stacks, tmp_path, '/sensor_test', nodes=('depth_sensor',))
+    depths = probe.record(Float64, 'depth', SENSOR_QOS)
+    pressure = probe.publisher(FluidPressure, 'pressure', SENSOR_QOS)
+    tare = probe.publisher(Empty, 'tare', COMMAND_QOS)
+    assert probe.wait_for_subscriber(pressure) and probe.wait_for_subscriber(tare)
+    rho_g = 1029.0 * 9.80665
+
+    def send(*values):
+        for value in values:
+            pressure.publish(FluidPressure(fluid_pressure=value))
+            probe.spin_for(0.05)
+
+    # Best effort: readings before both ends have matched may be lost, so warm up first.
+    assert probe.spin_until(lambda: send(101325.0 + 2.0 * rho_g) or depths, 10.0)
+    probe.spin_for(0.2)
+    seen = len(depths)
+    send(math.nan, 101325.0 + 2.01 * rho_g, 1.0e7, 101325.0 + 9.0 * rho_g,
+         101325.0 + 2.02 * rho_g)
+    probe.spin_for(0.3)
+    assert [round(v, 3) for _, v in depths[seen:]] == [2.01, 2.02]
+    log = stack.log('depth_sensor')
+    assert 'not a finite number' in log and 'outside the sensor range' in log
+    assert 'depth jumped' in log
+
+    tare.publish(Empty())
+    probe.spin_for(0.3)
+    send(*[100000.0] * 25)  # the payload lifted out: this pressure is now the surface
+    probe.spin_for(0.3)
+    assert abs(last(depths)) < 1e-6
+    assert 'tared: surface pressure 100000.0 Pa' in stack.log('depth_sensor')

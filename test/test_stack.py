@@ -1,0 +1,95 @@
+# Copyright 2026 The tether_mpc authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Preparing a run (parameters, cast) and scoring it from recorded messages, without ROS."""
+
+from pathlib import Path
+import subprocess
+
+import numpy as np
+import pytest
+from tether_mpc.core.settings import SettingsError
+from tether_mpc.nodes.cast_monitor import read_samples
+from tether_mpc.nodes.cast_monitor import rebuild_run
+from tether_mpc.nodes.cast_monitor import write_samples
+from tether_mpc.params import collect_parameters
+from tether_mpc.params import read_parameter_file
+from tether_mpc.sim import simulate
+from tether_mpc.stack import prepare
+
+ROOT = Path(__file__).resolve().parents[1]
+CAST = ROOT / 'config' / 'casts' / 'tank.yaml'
+
+
+def test_prepare_writes_every_node_keyed_for_any_namespace_with_the_cast(tmp_path):
+    duration = prepare(str(tmp_path), str(CAST), [str(ROOT / 'config' / 'tank.yaml')],
+                       ['dmc_controller.mode=paper'], start_delay=1.5)
+    assert duration == pytest.approx(28.0)
+    text = (tmp_path / 'params.yaml').read_text()
+    assert "'/**/dmc_controller':" in text and "'/**/sim_plant':" in text
+    nodes = read_parameter_file(tmp_path / 'params.yaml')
+    assert nodes['dmc_controller']['mode'] == 'paper'
+    assert nodes['/**']['depth_per_pulse'] == 1e-4
+    assert nodes['trajectory_publisher']['cast_file'] == str(tmp_path / 'cast.yaml')
+    assert nodes['trajectory_publisher']['start_delay'] == 1.5
+    assert (tmp_path / 'cast.yaml').read_text() == CAST.read_text()
+
+
+def test_prepare_refuses_what_a_node_would_refuse(tmp_path):
+    with pytest.raises(SettingsError, match='control_horizon'):
+        prepare(str(tmp_path), str(CAST), [], ['dmc_controller.control_horizon=500'])
+    with pytest.raises(SettingsError, match='unknown parameter'):
+        prepare(str(tmp_path), str(CAST), [], ['stepper_pfm.max_speed=3'])
+
+
+def test_run_cast_script_stops_on_bad_input_before_starting_anything(tmp_path):
+    result = subprocess.run(
+        ['bash', str(ROOT / 'scripts' / 'run_cast.sh'), '--cast', str(CAST), '--out',
+         str(tmp_path), '--set', 'dmc_controller.control_horizon=500'],
+        capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    assert 'control_horizon: 500 moves is above the maximum 50' in result.stderr
+    assert 'started' not in result.stdout
+
+
+def test_offline_refuses_a_sensor_period_other_than_the_control_period():
+    with pytest.raises(SettingsError, match='sample_period'):
+        simulate({'segments': [{'depth': 0.1}]},
+                 collect_parameters([], ['sim_plant.sample_period=0.02']))
+
+
+def test_a_run_rebuilt_from_messages_scores_like_the_run_itself(tmp_path):
+    run = simulate({'segments': [{'depth': 0.5, 'hold_time': 2.0}, {'depth': 0.0}]})
+    start = 1000.0  # receive times: the plan starts at 1000 s, messages arrive a bit late
+    t = start + run.time
+    records = {'depth': list(zip(t + 0.002, run.measured_depth)),
+               'true_depth': list(zip(t + 0.001, run.true_depth)),
+               'setpoint': list(zip(t, run.setpoint)),
+               'pulse_rate': list(zip(t + 0.004, run.pulse_rate))}
+    holds = [(start + a, start + b) for a, b in _hold_spans(run)]
+    rebuilt = rebuild_run(records, holds, start, start + run.time[-1] + 0.05,
+                          run.max_pulse_rate)
+    assert rebuilt.time.size == run.time.size
+    assert np.allclose(rebuilt.pulse_rate, run.pulse_rate)
+    # Scored at the depth's arrival (2 ms late here): at 0.6 m/s that is 1.2 mm of setpoint.
+    assert np.max(np.abs(rebuilt.setpoint - run.setpoint)) < 0.6 * 0.002 + 1e-4
+    assert np.array_equal(rebuilt.hold_mask, run.hold_mask)
+    write_samples(rebuilt, tmp_path / 'samples.csv')
+    back = read_samples(tmp_path / 'samples.csv', run.max_pulse_rate)
+    assert np.allclose(back.true_depth, rebuilt.true_depth, atol=1e-6)
+
+
+def _hold_spans(run):
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], run.hold_mask.astype(int), [0]])))
+    return [(run.time[a], run.time[b - 1] + 0.025) for a, b in zip(edges[::2], edges[1::2])]

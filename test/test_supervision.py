@@ -1,0 +1,112 @@
+# Copyright 2026 The tether_mpc authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Sensor plausibility, watchdogs, drum geometry and preview resampling (no ROS)."""
+
+import math
+
+import numpy as np
+import pytest
+from tether_mpc.core.settings import SettingsError
+from tether_mpc.core.settings import WinchLimits
+from tether_mpc.core.supervision import PressureCheck
+from tether_mpc.core.supervision import SensorCheckSettings
+from tether_mpc.core.supervision import StepperSettings
+from tether_mpc.core.supervision import Watchdog
+from tether_mpc.core.trajectory import CastPlanError
+from tether_mpc.core.trajectory import move_plan
+from tether_mpc.core.trajectory import resample_preview
+from tether_mpc.core.trajectory import Trajectory
+from tether_mpc.core.trajectory import TrajectorySettings
+
+RHO_G = 1029.0 * 9.80665
+SURFACE = 101325.0
+
+
+def pressure(depth):
+    return SURFACE + depth * RHO_G
+
+
+def test_pressure_check_refuses_nan_out_of_range_and_glitches_but_believes_a_real_jump():
+    check = PressureCheck(SensorCheckSettings(), RHO_G)
+    assert check.check(0.00, pressure(1.0)) is None
+    assert check.check(0.05, math.nan)[0] == 'not finite'
+    assert 'outside the sensor range' in check.check(0.10, 1000.0)[1]
+    assert check.check(0.10, 5.0e6)[0] == 'out of range'
+    assert check.check(0.10, pressure(1.05)) is None  # 5 cm in 0.1 s: possible
+    # A one-sample spike of 2 m is refused, and the next good reading is taken.
+    assert 'depth jumped +1.950 m' in check.check(0.15, pressure(3.0))[1]
+    assert check.check(0.20, pressure(1.06)) is None
+    # A step that stays is believed on the third reading in a row.
+    assert check.check(0.25, pressure(4.0)) is not None
+    assert check.check(0.30, pressure(4.0)) is not None
+    assert check.check(0.35, pressure(4.0)) is None
+    assert check.check(0.40, pressure(4.01)) is None
+
+
+def test_pressure_check_settings_are_validated():
+    with pytest.raises(SettingsError, match='min_pressure'):
+        SensorCheckSettings(min_pressure=200000.0, max_pressure=150000.0)
+    with pytest.raises(SettingsError, match='jump_confirm_samples'):
+        SensorCheckSettings(jump_confirm_samples=0)
+
+
+def test_watchdog_expires_after_its_timeout_and_when_never_fed():
+    watchdog = Watchdog(0.25)
+    assert watchdog.expired(0.0) and watchdog.age(0.0) == math.inf
+    watchdog.feed(1.0)
+    assert not watchdog.expired(1.2)
+    assert watchdog.expired(1.3)
+
+
+def test_drum_geometry_sets_cable_per_pulse_and_zero_diameter_uses_depth_per_pulse():
+    limits = WinchLimits()
+    assert StepperSettings().cable_per_pulse(limits) == limits.depth_per_pulse
+    drum = StepperSettings(drum_diameter=0.1, steps_per_revolution=200, microsteps=4,
+                           gear_ratio=30.0)
+    assert drum.cable_per_pulse(limits) == pytest.approx(math.pi * 0.1 / 24000)
+
+
+def test_preview_resampling_shifts_onto_the_controllers_grid():
+    values = np.arange(10) * 0.1  # a ramp, 0.05 s apart
+    got = resample_preview(values, 0.05, 0.02, 0.05, 4)
+    assert got == pytest.approx([0.14, 0.24, 0.34, 0.44])
+    assert resample_preview(values, 0.05, 0.0, 0.1, 8)[-1] == pytest.approx(0.9)  # held
+
+
+def test_a_move_that_starts_in_motion_is_smooth_and_within_the_limits():
+    limits = WinchLimits()
+    settings = TrajectorySettings()
+    going_down = Trajectory(move_plan(1.0, 3.0), limits, settings)
+    t = 1.0
+    depth, speed = going_down.setpoint(t), going_down.speed(t)
+    assert speed > 0.3
+    turn = Trajectory(move_plan(depth, 0.5, start_speed=speed), limits, settings, start_time=t)
+    times = t + np.linspace(0.0, turn.duration, 2001)
+    values = turn.setpoint(times)
+    assert turn.setpoint(t) == pytest.approx(depth) and turn.speed(t) == pytest.approx(speed)
+    assert values[-1] == 0.5 and turn.speed(times[-1]) == 0.0
+    speeds = np.gradient(values, times)
+    accels = np.gradient(speeds, times)
+    assert np.max(np.abs(speeds)) <= turn.max_speed * 1.01
+    assert np.max(np.abs(accels[5:-5])) <= turn.max_accel * 1.02
+    assert values.max() > depth  # it carries on down before turning
+
+
+def test_turning_round_past_the_depth_range_is_refused():
+    limits = WinchLimits()
+    with pytest.raises(CastPlanError, match='turning round'):
+        Trajectory(move_plan(9.9, 5.0, start_speed=0.5), limits, TrajectorySettings())
+    with pytest.raises(CastPlanError, match='start_speed'):
+        Trajectory(move_plan(1.0, 2.0, start_speed=5.0), limits, TrajectorySettings())

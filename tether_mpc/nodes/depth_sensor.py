@@ -1,0 +1,129 @@
+# Copyright 2026 The tether_mpc authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``depth_sensor``: absolute pressure in, depth out.
+
+Subscribes ``pressure`` (sensor_msgs/FluidPressure, Pa); publishes ``depth`` (std_msgs/Float64,
+m, positive down) for each reading it accepts, and nothing for the others: a NaN, a reading
+outside the sensor's range or a jump faster than the payload can move is refused with a
+throttled warning. ``tare`` (std_msgs/Empty) takes the next ``tare_samples`` readings as the
+surface; so does the start when ``tare_at_start`` is set (no depth is published until then).
+"""
+
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import FluidPressure
+from std_msgs.msg import Empty
+from std_msgs.msg import Float64
+
+from .common import COMMAND_QOS
+from .common import now_seconds
+from .common import run
+from .common import SENSOR_QOS
+from .common import SettingsNode
+from .common import ThrottledWarnings
+from ..core.ms5837 import DepthConverter
+from ..core.ms5837 import DepthSettings
+from ..core.ms5837 import SensorError
+from ..core.supervision import PressureCheck
+from ..core.supervision import SensorCheckSettings
+from ..core.supervision import Watchdog
+
+WARN_EVERY = 2.0  # s between repeats of one kind of warning
+
+
+class DepthSensorNode(SettingsNode):
+    """Pressure to depth, with plausibility checks and surface tare."""
+
+    NAME = 'depth_sensor'
+
+    def __init__(self):
+        super().__init__()
+        check = self.settings[SensorCheckSettings]
+        self.converter = DepthConverter(self.settings[DepthSettings])
+        self.check = PressureCheck(check, self.converter.pascal_per_metre)
+        self.silence = Watchdog(check.sensor_timeout)
+        self._tare_readings = [] if check.tare_at_start else None
+        self._publishing = not check.tare_at_start  # not before the start tare is done
+        self.refused = 0
+        self.warnings = ThrottledWarnings(self, WARN_EVERY)
+        self.depth_pub = self.create_publisher(Float64, 'depth', SENSOR_QOS)
+        self.create_subscription(FluidPressure, 'pressure', self.on_pressure, SENSOR_QOS)
+        self.create_subscription(Empty, 'tare', self.on_tare, COMMAND_QOS)
+        self.create_timer(0.1, self.watch_silence)
+        self.started = now_seconds(self)
+        self.get_logger().info(
+            f'depth from pressure at {self.converter.pascal_per_metre:.1f} Pa/m, surface '
+            f'{self.converter.surface_pressure:.0f} Pa'
+            + ('; taring at start' if check.tare_at_start else ''))
+
+    def apply_settings(self, changed):
+        if DepthSettings in changed:
+            self.converter.settings = changed[DepthSettings]
+            self.converter.surface_pressure = changed[DepthSettings].surface_pressure
+            self.check.pascal_per_metre = self.converter.pascal_per_metre
+        if SensorCheckSettings in changed:
+            self.check.settings = changed[SensorCheckSettings]
+            self.silence.timeout = changed[SensorCheckSettings].sensor_timeout
+
+    def on_tare(self, _message):
+        self.get_logger().info('tare requested: averaging the next '
+                               f'{self.settings[SensorCheckSettings].tare_samples} readings')
+        self._tare_readings = []
+
+    def on_pressure(self, message):
+        now = now_seconds(self)
+        pressure = message.fluid_pressure
+        refusal = self.check.check(now, pressure)
+        if refusal is not None:
+            self.refused += 1
+            self.warnings.warn(refusal[0], f'reading refused: {refusal[1]}')
+            return
+        self.silence.feed(now)
+        if self._tare_readings is not None and self._take_tare_reading(pressure):
+            return
+        self.depth_pub.publish(Float64(data=self.converter.depth(pressure)))
+
+    def _take_tare_reading(self, pressure):
+        """Collect one tare reading; return True while depth must not be published yet."""
+        self._tare_readings.append(pressure)
+        if len(self._tare_readings) < self.settings[SensorCheckSettings].tare_samples:
+            return not self._publishing
+        surface = sum(self._tare_readings) / len(self._tare_readings)
+        self._tare_readings = None
+        self._publishing = True
+        try:
+            self.converter.tare(surface)
+        except SensorError as error:
+            self.get_logger().error(f'tare refused: {error}; keeping the surface at '
+                                    f'{self.converter.surface_pressure:.0f} Pa')
+            return False
+        self.check.reset()
+        # Keep the parameter true to what is used.
+        self.set_parameters([Parameter('surface_pressure', Parameter.Type.DOUBLE, surface)])
+        self.get_logger().info(f'tared: surface pressure {surface:.1f} Pa')
+        return False
+
+    def watch_silence(self):
+        now = now_seconds(self)
+        if self.silence.expired(now) and now - self.started > self.silence.timeout:
+            age = self.silence.age(now)
+            what = 'never' if age == float('inf') else f'for {age:.1f} s'
+            self.warnings.warn('silent', f'no valid pressure reading {what}: depth is not '
+                               'being published')
+
+
+def main(args=None):
+    """Entry point of ``ros2 run tether_mpc depth_sensor``."""
+    return run(DepthSensorNode, args)

@@ -1,0 +1,180 @@
+# Copyright 2026 The tether_mpc authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``dmc_controller``: depth and setpoints in, winch speed out.
+
+Subscribes ``depth`` (std_msgs/Float64, m, down), ``depth_setpoint_preview`` (the trajectory
+publisher's preview) and ``winch/pulse_rate`` (the rate the stepper applied, Hz); steps the DMC
+estimator and controller on each depth reading (at most once per ``control_period``) and
+publishes ``winch/cmd_vel`` (geometry_msgs/Twist: linear.z = payload vertical speed, m/s,
+REP-103 positive up). With no fresh depth or setpoint it commands zero and says so; when they
+return it restarts the estimator from the measured depth, without a jump. ``controller_status``
+(std_msgs/String, JSON, latched) tells its state and QP counters.
+"""
+
+import json
+import math
+
+from geometry_msgs.msg import Twist
+from std_msgs.msg import Float64
+from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import String
+
+from .common import COMMAND_QOS
+from .common import LATCHED_QOS
+from .common import now_seconds
+from .common import preview_from_message
+from .common import run
+from .common import SENSOR_QOS
+from .common import SettingsNode
+from ..core import dmc
+from ..core.settings import WinchLimits
+from ..core.stepper import pulse_rate_to_speed
+from ..core.supervision import ControllerSupervision
+from ..core.supervision import Watchdog
+from ..core.trajectory import resample_preview
+
+RUNNING = 'running'
+NO_DEPTH = 'waiting for depth'
+STALE_DEPTH = 'depth stale'
+NO_SETPOINT = 'no setpoint'
+
+
+class DmcControllerNode(SettingsNode):
+    """The DMC loop, stepped by depth readings."""
+
+    NAME = 'dmc_controller'
+
+    def __init__(self):
+        super().__init__()
+        settings = self.settings[dmc.DmcSettings]
+        supervision = self.settings[ControllerSupervision]
+        self.estimator, self.controller = dmc.build(settings, self.settings[WinchLimits])
+        self.depth_watch = Watchdog(supervision.depth_timeout)
+        self.preview_watch = Watchdog(supervision.setpoint_timeout)
+        self.preview = None        # (values, spacing)
+        self.applied_rate = None   # Hz, latest the stepper reported
+        self.command = 0.0         # Hz, latest commanded
+        self.last_step = None      # s
+        self.steps = 0
+        self.state = None
+        self.cmd_pub = self.create_publisher(Twist, 'winch/cmd_vel', COMMAND_QOS)
+        self.status_pub = self.create_publisher(String, 'controller_status', LATCHED_QOS)
+        self.create_subscription(Float64, 'depth', self.on_depth, SENSOR_QOS)
+        self.create_subscription(Float64MultiArray, 'depth_setpoint_preview', self.on_preview,
+                                 COMMAND_QOS)
+        self.create_subscription(Float64, 'winch/pulse_rate', self.on_pulse_rate, SENSOR_QOS)
+        self.create_timer(settings.control_period, self.watch_inputs)
+        self.create_timer(1.0, self.publish_status)
+        self._set_state(NO_DEPTH)
+        gain = dmc.model_gain(settings, self.settings[WinchLimits])
+        self.get_logger().info(
+            f'{settings.mode} controller, period {settings.control_period:g} s, horizon '
+            f'{settings.prediction_horizon} x {settings.control_period:g} s, '
+            f'{settings.control_horizon} moves, model {gain:g} m/pulse')
+
+    def apply_settings(self, changed):
+        if dmc.DmcSettings in changed:
+            self.estimator.retune(changed[dmc.DmcSettings])
+            self.controller.retune(changed[dmc.DmcSettings])
+        if ControllerSupervision in changed:
+            self.depth_watch.timeout = changed[ControllerSupervision].depth_timeout
+            self.preview_watch.timeout = changed[ControllerSupervision].setpoint_timeout
+
+    def on_pulse_rate(self, message):
+        self.applied_rate = message.data
+
+    def on_preview(self, message):
+        try:
+            self.preview = preview_from_message(message)
+        except ValueError as error:
+            self.get_logger().warning(f'setpoint preview refused: {error}',
+                                      throttle_duration_sec=2.0)
+            return
+        self.preview_watch.feed(now_seconds(self))
+
+    def on_depth(self, message):
+        now = now_seconds(self)
+        depth = message.data
+        if not math.isfinite(depth):
+            self.get_logger().warning(f'depth {depth!r} refused', throttle_duration_sec=2.0)
+            return
+        settings = self.controller.settings
+        was_stale = self.depth_watch.expired(now)
+        self.depth_watch.feed(now)
+        if (self.last_step is not None and not was_stale
+                and now - self.last_step < 0.75 * settings.control_period):
+            return  # a sensor faster than the control rate: decimate
+        self.last_step = now
+        applied = self.command if self.applied_rate is None else self.applied_rate
+        if was_stale:
+            # First reading, or back after a gap: start from what is measured, not from a
+            # prediction run on without measurements.
+            estimate = self.estimator.reset(depth, applied)
+        else:
+            estimate = self.estimator.step(depth, applied)
+        if self.preview_watch.expired(now):
+            self._command(0.0, NO_SETPOINT)
+            return
+        values, spacing = self.preview
+        reference = resample_preview(values, spacing, now - self.preview_watch.last,
+                                     settings.control_period, settings.prediction_horizon)
+        self._command(self.controller.step(estimate, reference), RUNNING)
+
+    def watch_inputs(self):
+        now = now_seconds(self)
+        if self.depth_watch.expired(now) and self.state != NO_DEPTH:
+            self._command(0.0, STALE_DEPTH)
+
+    def _command(self, pulse_rate, state):
+        self.command = float(pulse_rate)
+        self.steps += 1
+        message = Twist()
+        message.linear.z = pulse_rate_to_speed(self.command,
+                                               self.settings[WinchLimits].depth_per_pulse)
+        self.cmd_pub.publish(message)
+        self._set_state(state)
+
+    def _set_state(self, state):
+        if state == self.state:
+            return
+        log = self.get_logger().info if state in (RUNNING, NO_DEPTH) else self.get_logger().warning
+        if state == STALE_DEPTH:
+            log(f'no depth for {self.depth_watch.timeout:g} s: commanding zero speed')
+        elif state == NO_SETPOINT and self.preview is None:
+            self.get_logger().info('waiting for a setpoint (no plan yet): holding the winch still')
+        elif state == NO_SETPOINT:
+            log('no fresh setpoint preview: commanding zero speed')
+        else:
+            log(state)
+        self.state = state
+        self.publish_status()
+
+    def publish_status(self):
+        solves = self.controller.solves
+        status = {'state': self.state, 'mode': self.controller.settings.mode,
+                  'steps': self.steps, 'qp_solves': solves['qp'],
+                  'qp_fallbacks': solves['fallback'], 'unconstrained': solves['unconstrained'],
+                  'command_hz': self.command}
+        self.status_pub.publish(String(data=json.dumps(status)))
+
+    def stop_safely(self):
+        # The stepper's watchdog would stop the motor anyway; this stops it at once.
+        self.cmd_pub.publish(Twist())
+
+
+def main(args=None):
+    """Entry point of ``ros2 run tether_mpc dmc_controller``."""
+    return run(DmcControllerNode, args)

@@ -1,0 +1,134 @@
+# Copyright 2026 The tether_mpc authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``stepper_pfm``: winch speed commands to step pulse frequency, within the motor's limits.
+
+Subscribes ``winch/cmd_vel`` (geometry_msgs/Twist, linear.z m/s, positive up); converts it to a
+pulse rate through the drum geometry (or ``depth_per_pulse``), keeps it within
+``max_pulse_rate`` and ``max_pulse_accel``, and publishes the applied ``winch/pulse_rate``
+(std_msgs/Float64, Hz, positive paying out) and ``winch/cable_out`` (std_msgs/Float64, m). When
+commands stop for ``command_timeout`` it ramps the motor down to a stop at ``max_pulse_accel``;
+on shutdown it stops at once. Without hardware it only publishes (the simulated plant listens).
+"""
+
+import math
+
+from geometry_msgs.msg import Twist
+from std_msgs.msg import Float64
+
+from .common import COMMAND_QOS
+from .common import now_seconds
+from .common import run
+from .common import SENSOR_QOS
+from .common import SettingsNode
+from ..core.settings import WinchLimits
+from ..core.stepper import PulseLimiter
+from ..core.stepper import speed_to_pulse_rate
+from ..core.supervision import StepperSettings
+from ..core.supervision import Watchdog
+
+WATCH_PERIOD = 0.02    # s: how often the watchdog looks, and the ramp-down step
+HEARTBEAT = 0.2        # s: the applied rate is republished at least this often
+MAX_STEP = 0.1         # s: longest interval one rate change is limited over
+
+
+class StepperPfmNode(SettingsNode):
+    """Speed commands to a limited pulse rate, with a command watchdog."""
+
+    NAME = 'stepper_pfm'
+
+    def __init__(self):
+        super().__init__()
+        stepper, limits = self.settings[StepperSettings], self.settings[WinchLimits]
+        self.limiter = PulseLimiter(limits)
+        self.cable_per_pulse = stepper.cable_per_pulse(limits)
+        if abs(self.cable_per_pulse / limits.depth_per_pulse - 1.0) > 0.05:
+            self.get_logger().warning(
+                f'drum geometry gives {self.cable_per_pulse:.4g} m/pulse but depth_per_pulse is '
+                f'{limits.depth_per_pulse:.4g}: the controller model and the limits assume the '
+                'latter')
+        self.cable_out = stepper.initial_cable_out
+        self.watchdog = Watchdog(stepper.command_timeout)
+        self.last_update = now_seconds(self)
+        self.last_publish = -math.inf
+        self.stopped_by_watchdog = False
+        self.target = 0.0  # Hz, last commanded
+        self.rate_pub = self.create_publisher(Float64, 'winch/pulse_rate', SENSOR_QOS)
+        self.cable_pub = self.create_publisher(Float64, 'winch/cable_out', SENSOR_QOS)
+        self.create_subscription(Twist, 'winch/cmd_vel', self.on_cmd_vel, COMMAND_QOS)
+        self.create_timer(WATCH_PERIOD, self.watch)
+        self.get_logger().info(
+            f'{self.cable_per_pulse:.4g} m/pulse, limits {limits.max_pulse_rate:g} Hz and '
+            f'{limits.max_pulse_accel:g} Hz/s, stops after {stepper.command_timeout:g} s '
+            'without commands')
+
+    def apply_settings(self, changed):
+        if StepperSettings in changed:
+            self.watchdog.timeout = changed[StepperSettings].command_timeout
+
+    def on_cmd_vel(self, message):
+        now = now_seconds(self)
+        speed = message.linear.z
+        if not math.isfinite(speed):
+            self.get_logger().warning(f'winch/cmd_vel linear.z {speed!r} refused: stopping',
+                                      throttle_duration_sec=2.0)
+            speed = 0.0
+        if self.stopped_by_watchdog:
+            self.get_logger().info('winch/cmd_vel is back: following it again')
+            self.stopped_by_watchdog = False
+        self.watchdog.feed(now)
+        self.target = speed_to_pulse_rate(speed, self.cable_per_pulse)
+        self._update(now, self.target)
+
+    def _update(self, now, target_rate):
+        elapsed = max(now - self.last_update, 0.0)
+        self.cable_out += self.limiter.rate * self.cable_per_pulse * elapsed  # rate held since
+        self.limiter.step(target_rate, min(elapsed, MAX_STEP))
+        self.last_update = now
+        self._publish(now)
+
+    def _publish(self, now):
+        self.rate_pub.publish(Float64(data=self.limiter.rate))
+        self.cable_pub.publish(Float64(data=self.cable_out))
+        self.last_publish = now
+
+    def watch(self):
+        now = now_seconds(self)
+        if self.watchdog.expired(now) and self.limiter.rate != 0.0:
+            if not self.stopped_by_watchdog:
+                age = self.watchdog.age(now)
+                self.get_logger().warning(
+                    f'no winch/cmd_vel for {age:.2f} s: stopping the motor'
+                    if math.isfinite(age) else 'no winch/cmd_vel yet: stopping the motor')
+                self.stopped_by_watchdog = True
+            self.target = 0.0
+            self._update(now, 0.0)
+        elif now - self.last_publish >= HEARTBEAT:
+            # Slow commands: keep ramping toward the last one, and show the motor is alive.
+            self._update(now, self.target)
+
+    def stop_safely(self):
+        now = now_seconds(self)
+        self.cable_out += self.limiter.rate * self.cable_per_pulse * max(now - self.last_update, 0)
+        self.limiter.stop()
+        self.target = 0.0
+        self.last_update = now
+        self._publish(now)
+        self.get_logger().info('motor stopped')
+
+
+def main(args=None):
+    """Entry point of ``ros2 run tether_mpc stepper_pfm``."""
+    return run(StepperPfmNode, args)

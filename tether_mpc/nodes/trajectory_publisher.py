@@ -1,0 +1,214 @@
+# Copyright 2026 The tether_mpc authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``trajectory_publisher``: where the payload should be, now and over the coming seconds.
+
+Publishes ``depth_setpoint`` (std_msgs/Float64, m, positive down) and ``depth_setpoint_preview``
+(std_msgs/Float64MultiArray: setpoints from now on, ``publish_period`` apart) every
+``publish_period``, and ``cast_state`` (std_msgs/String, JSON, latched) whenever the phase
+changes. Takes ``depth_command`` (std_msgs/Float64: a new target depth, m) and ``cast_plan``
+(std_msgs/String: a cast plan in YAML); either replaces what runs, continuing smoothly from the
+setpoint's current depth and speed. Anything refused changes nothing. Until there is a plan it
+publishes no setpoint (the controller then holds the winch still).
+"""
+
+import json
+import math
+
+from std_msgs.msg import Float64
+from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import String
+
+from .common import COMMAND_QOS
+from .common import LATCHED_QOS
+from .common import now_seconds
+from .common import preview_message
+from .common import run
+from .common import SENSOR_QOS
+from .common import SettingsNode
+from .common import StartupError
+from ..core.settings import WinchLimits
+from ..core.supervision import PublisherSettings
+from ..core.trajectory import CastPlanError
+from ..core.trajectory import move_plan
+from ..core.trajectory import Trajectory
+from ..core.trajectory import TrajectorySettings
+from ..core.trajectory import WAITING
+from ..params import load_cast
+from ..params import parse_cast
+
+# A plan whose start is this close to where the payload is starts as given; farther, a smooth
+# move there is put in front of it.
+START_TOLERANCE = 0.05  # m
+
+
+class TrajectoryPublisherNode(SettingsNode):
+    """Cast plans and depth commands to a setpoint stream."""
+
+    NAME = 'trajectory_publisher'
+
+    def __init__(self):
+        super().__init__()
+        publisher = self.settings[PublisherSettings]
+        self.trajectory = None
+        self.plan_number = 0
+        self.plan_source = ''
+        self.measured_depth = None
+        self._state = None
+        self._pending = None  # (plan, source, start time): cast_file waiting for its start
+        if publisher.cast_file:
+            try:
+                plan = load_cast(publisher.cast_file)
+                self._trajectory_for(plan)  # refuse a bad file before starting
+            except CastPlanError as error:
+                raise StartupError(f'{self.NAME}: cast_file: {error}') from None
+            self._pending = (plan, publisher.cast_file, now_seconds(self) + publisher.start_delay)
+        self.setpoint_pub = self.create_publisher(Float64, 'depth_setpoint', COMMAND_QOS)
+        self.preview_pub = self.create_publisher(Float64MultiArray, 'depth_setpoint_preview',
+                                                 COMMAND_QOS)
+        self.state_pub = self.create_publisher(String, 'cast_state', LATCHED_QOS)
+        self.create_subscription(Float64, 'depth', self.on_depth, SENSOR_QOS)
+        self.create_subscription(Float64, 'depth_command', self.on_depth_command, COMMAND_QOS)
+        self.create_subscription(String, 'cast_plan', self.on_cast_plan, COMMAND_QOS)
+        self.create_timer(publisher.publish_period, self.tick)
+        self._publish_state(now_seconds(self))
+        self.get_logger().info(
+            f'setpoints every {publisher.publish_period:g} s, depth range 0 .. '
+            f'{self.settings[TrajectorySettings].max_depth:g} m'
+            + (f'; cast {publisher.cast_file} in {publisher.start_delay:g} s'
+               if publisher.cast_file else '; waiting for depth_command or cast_plan'))
+
+    def _trajectory_for(self, plan, start_time=0.0):
+        return Trajectory(plan, self.settings[WinchLimits], self.settings[TrajectorySettings],
+                          start_time)
+
+    def on_depth(self, message):
+        self.measured_depth = message.data
+
+    def _current(self, now):
+        """Return ``(depth, speed)`` a new plan starts from, or None if nothing is known."""
+        if self.trajectory is not None:
+            return self.trajectory.setpoint(now), self.trajectory.speed(now)
+        if self.measured_depth is None or not math.isfinite(self.measured_depth):
+            return None
+        top = self.settings[TrajectorySettings].max_depth
+        return min(max(self.measured_depth, 0.0), top), 0.0
+
+    def begin(self, plan, source, command=None):
+        """Start ``plan`` (or a move to depth ``command``) now; return an error text or None."""
+        now = now_seconds(self)
+        current = self._current(now)
+        if current is None:
+            return 'no depth reading yet, so there is nowhere to start from'
+        depth, speed = current
+        if command is not None:
+            plan = move_plan(depth, command, start_speed=speed)
+        elif self._needs_lead_in(plan, depth, speed):
+            try:
+                self._trajectory_for(plan)  # errors name the sender's segments, not ours
+            except CastPlanError as error:
+                return str(error)
+            lead_in = {'depth': plan.get('start_depth', 0.0)}
+            plan = {'start_depth': depth, 'start_speed': speed,
+                    'segments': [lead_in] + plan['segments']}
+        try:
+            trajectory = self._trajectory_for(plan, now)
+        except CastPlanError as error:
+            return str(error)
+        self.trajectory = trajectory
+        self.plan_number += 1
+        self.plan_source = source
+        self.get_logger().info(
+            f'plan {self.plan_number} ({source}): {len(trajectory.segments)} segment(s) from '
+            f'{depth:.3f} m to {trajectory.final_depth:.3f} m in {trajectory.duration:.1f} s')
+        self._publish_state(now)
+        return None
+
+    @staticmethod
+    def _needs_lead_in(plan, depth, speed):
+        """Whether a well-formed plan starts away from where the setpoint is (or in motion)."""
+        if not (isinstance(plan, dict) and isinstance(plan.get('segments'), list)):
+            return False  # malformed: the Trajectory refuses it with the reason
+        start = plan.get('start_depth', 0.0)
+        if isinstance(start, bool) or not isinstance(start, (int, float)):
+            return False
+        return bool(speed) or abs(start - depth) > START_TOLERANCE
+
+    def on_depth_command(self, message):
+        target = message.data
+        top = self.settings[TrajectorySettings].max_depth
+        if not (math.isfinite(target) and 0.0 <= target <= top):
+            why = f'outside 0 .. {top:g} m' if math.isfinite(target) else 'not a number'
+            self.get_logger().warning(f'depth_command {target!r} m refused: {why}; nothing '
+                                      'changed')
+            return
+        error = self.begin(None, f'depth_command {target:g} m', command=target)
+        if error:
+            self.get_logger().warning(f'depth_command {target:g} m refused: {error}')
+
+    def on_cast_plan(self, message):
+        try:
+            plan = parse_cast(message.data)
+        except CastPlanError as error:
+            self.get_logger().warning(f'cast_plan refused: {error}; nothing changed')
+            return
+        error = self.begin(plan, 'cast_plan')
+        if error:
+            self.get_logger().warning(f'cast_plan refused: {error}; nothing changed')
+
+    def tick(self):
+        now = now_seconds(self)
+        if self._pending is not None and now >= self._pending[2]:
+            plan, source, _ = self._pending
+            error = self.begin(plan, source)
+            if error is None:
+                self._pending = None
+            else:
+                self.get_logger().warning(f'cast {source} not started yet: {error}',
+                                          throttle_duration_sec=2.0)
+        if self.trajectory is None:
+            return
+        period = self.settings[PublisherSettings].publish_period
+        count = int(math.ceil(self.settings[PublisherSettings].preview_time / period))
+        values = self.trajectory.preview(now - period, period, count + 1)  # now, now + period..
+        self.setpoint_pub.publish(Float64(data=float(values[0])))
+        self.preview_pub.publish(preview_message(values, period))
+        self._publish_state(now)
+
+    def _publish_state(self, now):
+        trajectory = self.trajectory
+        if trajectory is None:
+            state = {'state': WAITING, 'segment': 0, 'segments': 0, 'plan': 0}
+        else:
+            phase, segment = trajectory.phase(now)
+            current = trajectory.segments[max(segment, 1) - 1]
+            state = {'state': phase, 'segment': segment, 'segments': len(trajectory.segments),
+                     'plan': self.plan_number, 'source': self.plan_source,
+                     'target_depth': current.depth, 'hold_start': current.hold_start,
+                     'hold_end': current.end_time, 'plan_start': trajectory.start_time,
+                     'plan_end': trajectory.end_time}
+        key = (state['state'], state['segment'], state['plan'])
+        if key == self._state:
+            return
+        self._state = key
+        state['time'] = now
+        self.state_pub.publish(String(data=json.dumps(state)))
+        self.get_logger().info(f'cast state: {state["state"]} segment {state["segment"]}/'
+                               f'{state["segments"]} (plan {state["plan"]})')
+
+
+def main(args=None):
+    """Entry point of ``ros2 run tether_mpc trajectory_publisher``."""
+    return run(TrajectoryPublisherNode, args)
