@@ -45,8 +45,10 @@
     speed_fraction: 0.8
     # Period of the setpoint and preview messages (use the control period) [s] (range 0.001 .. 1)
     publish_period: 0.05
-    # How far ahead the preview reaches; at least the controller horizon [s] (range 0 .. 600)
+    # How far ahead the preview reaches; at least the controller horizon plus preview_period [s] (range 0 .. 600)
     preview_time: 10.0
+    # Period of the preview messages (also sent at once on every new plan); the controller reads each one for as long as it is fresh, so it need not come every control period [s] (range 0.001 .. 10)
+    preview_period: 0.25
     # Cast plan YAML to run at start; empty: wait for commands
     cast_file: ''
     # Wait after start before running cast_file (the stack connects meanwhile) [s] (range 0 .. 3600)

@@ -38,8 +38,12 @@ def test_colcon_build_installs_executables_and_the_ament_index_marker(tmp_path):
         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stdout + result.stderr
     install = tmp_path / 'install' / 'tether_mpc'
+    for name in ('sim', 'depth_sensor', 'trajectory_publisher', 'dmc_controller', 'stepper_pfm',
+                 'sim_plant', 'cast_monitor', 'winch_command'):
+        installed = install / 'lib' / 'tether_mpc' / name
+        assert installed.is_file() and os.access(installed, os.X_OK), name
     executable = install / 'lib' / 'tether_mpc' / 'sim'
-    assert executable.is_file() and os.access(executable, os.X_OK)
+
     assert (install / 'share' / 'ament_index' / 'resource_index' / 'packages' /
             'tether_mpc').is_file()
     assert (install / 'share' / 'tether_mpc' / 'package.xml').is_file()
@@ -53,3 +57,10 @@ def test_colcon_build_installs_executables_and_the_ament_index_marker(tmp_path):
         cwd=tmp_path)
     assert run.returncode == 0, run.stderr
     assert '"true_mse_m2"' in run.stdout
+    # A node from the install tree: it starts, reads its parameters and refuses a bad one.
+    node = subprocess.run(
+        [sys.executable, str(install / 'lib' / 'tether_mpc' / 'stepper_pfm'), '--ros-args',
+         '-p', 'command_timeout:=0.0'],
+        env=dict(env, PYTHONPATH=str(site)), capture_output=True, text=True, timeout=60,
+        cwd=tmp_path)
+    assert node.returncode == 2 and 'command_timeout' in node.stderr, node.stderr

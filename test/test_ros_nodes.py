@@ -21,6 +21,7 @@ These take real time (a few seconds to half a minute each); they are marked ``ro
 import json
 import math
 from pathlib import Path
+import signal
 import subprocess
 import time
 
@@ -39,12 +40,11 @@ from tether_mpc.nodes.common import SENSOR_QOS
 from tether_mpc.params import collect_parameters
 from tether_mpc.params import load_cast
 from tether_mpc.sim import simulate
-
-from ros_stack import executable  # noqa: I100 (the test folder's helper, not a package)
-from ros_stack import last
-from ros_stack import Probe
-from ros_stack import ros_env
-from ros_stack import Stack
+from tether_mpc.stack import executable
+from tether_mpc.stack import last
+from tether_mpc.stack import Probe
+from tether_mpc.stack import ros_env
+from tether_mpc.stack import Stack
 
 pytestmark = pytest.mark.ros
 
@@ -297,3 +297,24 @@ def test_depth_sensor_publishes_only_plausible_readings_and_tares_on_request(sta
     probe.spin_for(0.3)
     assert abs(last(depths)) < 1e-6
     assert 'tared: surface pressure 100000.0 Pa' in stack.log('depth_sensor')
+
+
+def test_ctrl_c_during_a_cast_stops_the_motor_first_and_leaves_no_process(tmp_path):
+    out = tmp_path / 'run'
+    script = subprocess.Popen(
+        ['bash', str(ROOT / 'scripts' / 'run_cast.sh'), '--quiet', '--cast',
+         str(CONFIG / 'casts' / 'deep.yaml'), '--out', str(out), '--start-delay', '0.5'],
+        env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    planner_log = out / 'logs' / 'trajectory_publisher.log'
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline and 'plan 1' not in (
+            planner_log.read_text() if planner_log.exists() else ''):
+        time.sleep(0.1)
+    time.sleep(1.0)  # mid-descent
+    script.send_signal(signal.SIGINT)
+    output, _ = script.communicate(timeout=30)
+    assert script.returncode == 130, output
+    assert output.index('stopping the motor first') < output.index('all nodes stopped')
+    assert 'motor stopped' in (out / 'logs' / 'stepper_pfm.log').read_text()
+    leftover = subprocess.run(['pgrep', '-f', str(out / 'params.yaml')], capture_output=True)
+    assert leftover.stdout == b''

@@ -20,6 +20,9 @@ Usage (``scripts/run_cast.sh`` calls it before starting any node)::
     python -m tether_mpc.stack --out DIR [--cast CAST.yaml] [--params P.yaml]...
         [--set NODE.PARAM=VALUE]... [--start-delay S]
 
+Also :class:`Stack` (node processes) and :class:`Probe` (a node in this process), with which
+the integration tests and the benchmarks drive the real executables.
+
 Writes ``DIR/params.yaml`` (the shipped defaults, then each ``--params`` file, then each
 ``--set``, every node keyed ``/**/NODE`` so it matches in any namespace) and ``DIR/cast.yaml``,
 checks both exactly as the nodes will, and prints the cast's length in seconds. Bad input
@@ -27,9 +30,14 @@ exits with status 2 and the reason, before anything has started.
 """
 
 import argparse
+import math
 import os
+from pathlib import Path
 import shutil
+import signal
+import subprocess
 import sys
+import time
 
 from .core.settings import SettingsError
 from .core.settings import WinchLimits
@@ -83,6 +91,121 @@ def prepare(out, cast=None, params=(), overrides=(), start_delay=None):
                      'values.\n')
         stream.write(render_parameter_file(merged, node_key=NODE_KEY))
     return duration
+
+
+EXECUTABLES = Path(sys.prefix) / 'lib' / 'tether_mpc'
+NODES = ('sim_plant', 'stepper_pfm', 'depth_sensor', 'dmc_controller', 'trajectory_publisher')
+
+
+def executable(name):
+    """Path of an installed executable of the package."""
+    return str(EXECUTABLES / name)
+
+
+class Stack:
+    """Some of the nodes, as separate processes, in one namespace."""
+
+    def __init__(self, folder, namespace, nodes=NODES, cast=None, params=(), sets=(),
+                 start_delay=1.0, extra_args=()):
+        self.folder = Path(folder)
+        self.namespace = namespace
+        prepare(str(self.folder), cast, params, sets, start_delay)
+        self.processes = {}
+        for name in nodes:
+            self.start(name, extra_args)
+
+    def start(self, name, extra_args=()):
+        log = open(self.folder / f'{name}.log', 'w')
+        command = [executable(name), '--ros-args', '--params-file',
+                   str(self.folder / 'params.yaml'), '-r', f'__ns:={self.namespace}',
+                   *extra_args]
+        self.processes[name] = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
+                                                start_new_session=True, env=ros_env())
+        log.close()
+
+    def log(self, name):
+        return (self.folder / f'{name}.log').read_text()
+
+    def kill(self, name, sig=signal.SIGKILL):
+        self.processes[name].send_signal(sig)
+        self.processes[name].wait(timeout=10)
+
+    def stop(self):
+        """SIGINT every node still running; return their exit codes."""
+        for process in self.processes.values():
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+        codes = {}
+        for name, process in self.processes.items():
+            try:
+                codes[name] = process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                codes[name] = process.wait()
+        return codes
+
+
+class Probe:
+    """A node in this process that records topics and publishes commands (tests, benchmarks)."""
+
+    def __init__(self, namespace, name='probe'):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        self._rclpy = rclpy
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = Node(name, namespace=namespace, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.records = {}
+
+    def record(self, message_type, topic, qos, field=lambda m: m.data):
+        """Record ``(time, field(message))`` of each message on ``topic``."""
+        rows = self.records.setdefault(topic, [])
+        self.node.create_subscription(
+            message_type, topic, lambda m: rows.append((time.monotonic(), field(m))), qos)
+        return rows
+
+    def publisher(self, message_type, topic, qos):
+        return self.node.create_publisher(message_type, topic, qos)
+
+    def spin_for(self, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def spin_until(self, condition, timeout):
+        """Spin until ``condition()`` is true; return whether it became true in time."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if condition():
+                return True
+            self.executor.spin_once(timeout_sec=0.02)
+        return bool(condition())
+
+    def wait_for_subscriber(self, publisher, timeout=10.0):
+        return self.spin_until(lambda: publisher.get_subscription_count() > 0, timeout)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.context)
+
+
+def last(rows, default=math.nan):
+    """Return the last recorded value."""
+    return rows[-1][1] if rows else default
+
+
+def ros_env():
+    """Environment for a child process: this run's domain, discovery kept on this host."""
+    env = dict(os.environ)
+    if env.get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'LOCALHOST' or 'ROS_DOMAIN_ID' not in env:
+        raise RuntimeError('set ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID '
+                           'before starting nodes')
+    return env
 
 
 def main(argv=None):

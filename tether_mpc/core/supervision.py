@@ -107,8 +107,12 @@ class PublisherSettings(Settings):
         0.05, 's', 'Period of the setpoint and preview messages (use the control period)',
         low=0.001, high=1.0)
     preview_time: float = setting(
-        10.0, 's', 'How far ahead the preview reaches; at least the controller horizon',
-        low=0.0, high=600.0)
+        10.0, 's', 'How far ahead the preview reaches; at least the controller horizon plus '
+        'preview_period', low=0.0, high=600.0)
+    preview_period: float = setting(
+        0.25, 's', 'Period of the preview messages (also sent at once on every new plan); the '
+        'controller reads each one for as long as it is fresh, so it need not come every '
+        'control period', low=0.001, high=10.0)
     cast_file: str = setting('', '', 'Cast plan YAML to run at start; empty: wait for commands')
     start_delay: float = setting(
         2.0, 's', 'Wait after start before running cast_file (the stack connects meanwhile)',

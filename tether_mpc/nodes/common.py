@@ -21,6 +21,7 @@ change while running are read-only. A value the settings refuse (at start or by 
 update) is refused with the settings' own message; at start the node then exits with status 2.
 """
 
+import array
 import math
 import re
 import signal
@@ -30,6 +31,8 @@ from rcl_interfaces.msg import IntegerRange
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
+from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
@@ -70,7 +73,8 @@ def preview_message(values, spacing):
     message = Float64MultiArray()
     message.layout.dim = [MultiArrayDimension(
         label=f'depth_setpoint_m every {spacing!r} s', size=len(values), stride=len(values))]
-    message.data = [float(v) for v in values]
+    # An array.array of doubles is taken as is; a list is checked element by element.
+    message.data = array.array('d', values)
     return message
 
 
@@ -84,7 +88,7 @@ def preview_from_message(message):
     spacing = float(match.group(1))
     if not spacing > 0.0 or len(message.data) < 2:
         raise ValueError('preview needs a positive spacing and at least 2 setpoints')
-    return list(message.data), spacing
+    return message.data, spacing
 
 
 class ThrottledWarnings:
@@ -152,7 +156,10 @@ class SettingsNode(Node):
     NAME = ''
 
     def __init__(self):
-        super().__init__(self.NAME)
+        # The type description service only serves tools that discover types at run time;
+        # every entity a node has costs CPU on each wake-up of the executor.
+        super().__init__(self.NAME, parameter_overrides=[
+            Parameter('start_type_description_service', value=False)])
         self.settings = {}
         self._owner = {}
         for cls in NODE_SETTINGS[self.NAME]:
@@ -166,6 +173,20 @@ class SettingsNode(Node):
                 raise StartupError(f'{self.get_name()}: {error}') from None
         self._refuse_unknown_overrides()
         self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    # rclpy gives every publisher and subscription two QoS-event handlers by default; at 50 Hz
+    # they cost a third of a node's CPU. All of this package's endpoints use the QoS above;
+    # a mismatched outside subscriber still gets the warning from its own handlers.
+    def create_subscription(self, *args, event_callbacks=None, **kwargs):
+        """Create a subscription, without the default QoS-event handlers."""
+        event_callbacks = event_callbacks or SubscriptionEventCallbacks(
+            use_default_callbacks=False)
+        return super().create_subscription(*args, event_callbacks=event_callbacks, **kwargs)
+
+    def create_publisher(self, *args, event_callbacks=None, **kwargs):
+        """Create a publisher, without the default QoS-event handlers."""
+        event_callbacks = event_callbacks or PublisherEventCallbacks(use_default_callbacks=False)
+        return super().create_publisher(*args, event_callbacks=event_callbacks, **kwargs)
 
     def _declare(self, cls, name, default, spec):
         override = self._parameter_overrides.get(name)

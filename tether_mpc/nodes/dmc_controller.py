@@ -70,13 +70,15 @@ class DmcControllerNode(SettingsNode):
         self.last_step = None      # s
         self.steps = 0
         self.state = None
+        self._warned_short_preview = False
         self.cmd_pub = self.create_publisher(Twist, 'winch/cmd_vel', COMMAND_QOS)
         self.status_pub = self.create_publisher(String, 'controller_status', LATCHED_QOS)
         self.create_subscription(Float64, 'depth', self.on_depth, SENSOR_QOS)
         self.create_subscription(Float64MultiArray, 'depth_setpoint_preview', self.on_preview,
                                  COMMAND_QOS)
         self.create_subscription(Float64, 'winch/pulse_rate', self.on_pulse_rate, SENSOR_QOS)
-        self.create_timer(settings.control_period, self.watch_inputs)
+        # Checks for silence often enough to act within depth_timeout, not every period.
+        self.create_timer(supervision.depth_timeout / 3.0, self.watch_inputs)
         self.create_timer(1.0, self.publish_status)
         self._set_state(NO_DEPTH)
         gain = dmc.model_gain(settings, self.settings[WinchLimits])
@@ -129,8 +131,15 @@ class DmcControllerNode(SettingsNode):
             self._command(0.0, NO_SETPOINT)
             return
         values, spacing = self.preview
-        reference = resample_preview(values, spacing, now - self.preview_watch.last,
-                                     settings.control_period, settings.prediction_horizon)
+        age = now - self.preview_watch.last
+        if age + settings.control_period * settings.prediction_horizon > spacing * (
+                len(values) - 1) + 1e-9 and not self._warned_short_preview:
+            self.get_logger().warning(
+                f'the setpoint preview covers {spacing * (len(values) - 1):g} s, less than the '
+                'horizon: raise trajectory_publisher.preview_time (its end is held meanwhile)')
+            self._warned_short_preview = True
+        reference = resample_preview(values, spacing, age, settings.control_period,
+                                     settings.prediction_horizon)
         self._command(self.controller.step(estimate, reference), RUNNING)
 
     def watch_inputs(self):

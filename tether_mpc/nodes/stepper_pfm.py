@@ -39,7 +39,7 @@ from ..core.stepper import speed_to_pulse_rate
 from ..core.supervision import StepperSettings
 from ..core.supervision import Watchdog
 
-WATCH_PERIOD = 0.02    # s: how often the watchdog looks, and the ramp-down step
+WATCH_PERIOD = 0.05    # s: how often the watchdog looks, and the ramp-down step
 HEARTBEAT = 0.2        # s: the applied rate is republished at least this often
 MAX_STEP = 0.1         # s: longest interval one rate change is limited over
 

@@ -15,9 +15,10 @@
 """
 ``trajectory_publisher``: where the payload should be, now and over the coming seconds.
 
-Publishes ``depth_setpoint`` (std_msgs/Float64, m, positive down) and ``depth_setpoint_preview``
-(std_msgs/Float64MultiArray: setpoints from now on, ``publish_period`` apart) every
-``publish_period``, and ``cast_state`` (std_msgs/String, JSON, latched) whenever the phase
+Publishes ``depth_setpoint`` (std_msgs/Float64, m, positive down) every ``publish_period``,
+``depth_setpoint_preview`` (std_msgs/Float64MultiArray: the setpoints from now on, one every
+``publish_period``, for ``preview_time``) every ``preview_period`` and at once on a new plan, and
+``cast_state`` (std_msgs/String, JSON, latched) whenever the phase
 changes. Takes ``depth_command`` (std_msgs/Float64: a new target depth, m) and ``cast_plan``
 (std_msgs/String: a cast plan in YAML); either replaces what runs, continuing smoothly from the
 setpoint's current depth and speed. Anything refused changes nothing. Until there is a plan it
@@ -68,6 +69,7 @@ class TrajectoryPublisherNode(SettingsNode):
         self.measured_depth = None
         self._state = None
         self._pending = None  # (plan, source, start time): cast_file waiting for its start
+        self._last_preview = -math.inf
         if publisher.cast_file:
             try:
                 plan = load_cast(publisher.cast_file)
@@ -79,7 +81,8 @@ class TrajectoryPublisherNode(SettingsNode):
         self.preview_pub = self.create_publisher(Float64MultiArray, 'depth_setpoint_preview',
                                                  COMMAND_QOS)
         self.state_pub = self.create_publisher(String, 'cast_state', LATCHED_QOS)
-        self.create_subscription(Float64, 'depth', self.on_depth, SENSOR_QOS)
+        self._depth_subscription = None
+        self._listen_to_depth(True)
         self.create_subscription(Float64, 'depth_command', self.on_depth_command, COMMAND_QOS)
         self.create_subscription(String, 'cast_plan', self.on_cast_plan, COMMAND_QOS)
         self.create_timer(publisher.publish_period, self.tick)
@@ -93,6 +96,16 @@ class TrajectoryPublisherNode(SettingsNode):
     def _trajectory_for(self, plan, start_time=0.0):
         return Trajectory(plan, self.settings[WinchLimits], self.settings[TrajectorySettings],
                           start_time)
+
+    def _listen_to_depth(self, listen):
+        """Hear the depth only while idle: a running plan is its own starting point."""
+        if listen and self._depth_subscription is None:
+            self.measured_depth = None
+            self._depth_subscription = self.create_subscription(Float64, 'depth', self.on_depth,
+                                                                SENSOR_QOS)
+        elif not listen and self._depth_subscription is not None:
+            self.destroy_subscription(self._depth_subscription)
+            self._depth_subscription = None
 
     def on_depth(self, message):
         self.measured_depth = message.data
@@ -128,6 +141,8 @@ class TrajectoryPublisherNode(SettingsNode):
         except CastPlanError as error:
             return str(error)
         self.trajectory = trajectory
+        self._last_preview = -math.inf  # the controller needs the new plan now
+        self._listen_to_depth(False)
         self.plan_number += 1
         self.plan_source = source
         self.get_logger().info(
@@ -180,12 +195,19 @@ class TrajectoryPublisherNode(SettingsNode):
                                           throttle_duration_sec=2.0)
         if self.trajectory is None:
             return
-        period = self.settings[PublisherSettings].publish_period
-        count = int(math.ceil(self.settings[PublisherSettings].preview_time / period))
-        values = self.trajectory.preview(now - period, period, count + 1)  # now, now + period..
-        self.setpoint_pub.publish(Float64(data=float(values[0])))
-        self.preview_pub.publish(preview_message(values, period))
+        publisher = self.settings[PublisherSettings]
+        self.setpoint_pub.publish(Float64(data=self.trajectory.setpoint(now)))
+        if now - self._last_preview >= publisher.preview_period * 0.999:
+            self.publish_preview(now)
         self._publish_state(now)
+
+    def publish_preview(self, now):
+        publisher = self.settings[PublisherSettings]
+        period = publisher.publish_period
+        count = int(math.ceil(publisher.preview_time / period))
+        values = self.trajectory.preview(now - period, period, count + 1)  # now, now + period..
+        self.preview_pub.publish(preview_message(values, period))
+        self._last_preview = now
 
     def _publish_state(self, now):
         trajectory = self.trajectory
