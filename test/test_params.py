@@ -110,3 +110,11 @@ def test_a_rendered_file_reads_back_to_the_same_parameters(tmp_path):
     path = tmp_path / 'p.yaml'
     path.write_text(render_parameter_file(merged, node_key='/**/{node}'))
     assert read_parameter_file(path) == merged
+
+
+def test_the_readme_parameter_table_is_what_the_code_declares():
+    from tether_mpc.params import parameters_markdown
+    readme = (CONFIG.parent / 'README.md').read_text()
+    table = readme.split('<!-- parameters -->\n')[1].split('<!-- /parameters -->')[0]
+    assert table == parameters_markdown(), (
+        'regenerate the README table: python -m tether_mpc.params --markdown')

@@ -282,6 +282,34 @@ def defaults_text():
                                                    node_key=NODE_KEY)
 
 
+def _markdown_value(value):
+    if value == ():
+        return '(none)'
+    return f'`{_yaml_value(value)}`' if value != '' else "`''`"
+
+
+def parameters_markdown():
+    """Return the README's parameter table: every node's parameters, from the specs."""
+    rows = ['| node | parameter | default | unit | range | set while running | meaning |',
+            '|---|---|---|---|---|---|---|']
+    specs = {name: spec for classes in NODE_SETTINGS.values() for cls in classes
+             for name, (_, spec) in cls.specs().items()}
+    for node, values in default_parameters().items():
+        for name, default in values.items():
+            spec = specs[name]
+            if spec.choices:
+                limits = ', '.join(spec.choices)
+            elif spec.low is not None or spec.high is not None:
+                low = '' if spec.low is None else f'{spec.low:g}'
+                high = '' if spec.high is None else f'{spec.high:g}'
+                limits = f'{low} .. {high}'
+            else:
+                limits = ''
+            rows.append(f'| `{node}` | `{name}` | {_markdown_value(default)} | {spec.unit} | '
+                        f'{limits} | {"yes" if spec.runtime else ""} | {spec.description} |')
+    return '\n'.join(rows) + '\n'
+
+
 def load_cast(path):
     """Read a cast plan YAML file (validated when a Trajectory is made from it)."""
     try:
@@ -299,10 +327,13 @@ def parse_cast(text):
 
 
 def main(argv=None):
-    """Print the defaults file (``--defaults``), or check parameter files given as arguments."""
+    """Print the defaults file (``--defaults``), the README table (``--markdown``), or check files."""
     args = sys.argv[1:] if argv is None else argv
     if args == ['--defaults']:
         print(defaults_text(), end='')
+        return 0
+    if args == ['--markdown']:
+        print(parameters_markdown(), end='')
         return 0
     try:
         merged = collect_parameters(args)

@@ -119,9 +119,9 @@ class TrajectoryPublisherNode(SettingsNode):
         top = self.settings[TrajectorySettings].max_depth
         return min(max(self.measured_depth, 0.0), top), 0.0
 
-    def begin(self, plan, source, command=None):
+    def begin(self, plan, source, command=None, now=None):
         """Start ``plan`` (or a move to depth ``command``) now; return an error text or None."""
-        now = now_seconds(self)
+        now = now_seconds(self) if now is None else now
         current = self._current(now)
         if current is None:
             return 'no depth reading yet, so there is nowhere to start from'
@@ -187,7 +187,7 @@ class TrajectoryPublisherNode(SettingsNode):
         now = now_seconds(self)
         if self._pending is not None and now >= self._pending[2]:
             plan, source, _ = self._pending
-            error = self.begin(plan, source)
+            error = self.begin(plan, source, now=now)
             if error is None:
                 self._pending = None
             else:
