@@ -46,6 +46,9 @@ setup(
             'sim_plant = tether_mpc.nodes.sim_plant:main',
             'cast_monitor = tether_mpc.nodes.cast_monitor:main',
             'winch_command = tether_mpc.nodes.winch_command:main',
+            'recorder = tether_mpc.nodes.recorder:main',
+            'player = tether_mpc.nodes.player:main',
+            'open_loop = tether_mpc.nodes.open_loop:main',
         ],
     },
 )

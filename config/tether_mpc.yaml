@@ -51,8 +51,10 @@
     preview_period: 0.25
     # Cast plan YAML to run at start; empty: wait for commands
     cast_file: ''
-    # Wait after start before running cast_file (the stack connects meanwhile) [s] (range 0 .. 3600)
+    # Wait this long before playing (subscribers connect) [s] (range 0 .. 60)
     start_delay: 2.0
+    # Subscribers of depth_setpoint_preview (the controller, a recorder) to wait for before counting start_delay (range 0 .. 100)
+    wait_for_subscribers: 1
 
 '/**/dmc_controller':
   ros__parameters:
@@ -128,3 +130,31 @@
     gravity: 9.80665
     # Pressure at the surface (atmospheric); set by a tare [Pa] (range 50000 .. 120000)
     surface_pressure: 101325.0
+
+'/**/recorder':
+  ros__parameters:
+    # Bag folder to create; empty: bags/<date-time> here
+    output: ''
+    # Bag storage (one of: mcap, sqlite3)
+    storage: mcap
+    # Topics to play (as recorded, absolute), separated by spaces or commas; empty: all
+    topics: ''
+    # How often the bag is made readable on disk: a killed recorder loses at most this much [s] (range 0.05 .. 60)
+    flush_period: 1.0
+
+'/**/player':
+  ros__parameters:
+    # Bag folder to play (required)
+    bag: ''
+    # Playback speed factor (range 0.01 .. 100)
+    rate: 1.0
+    # Skip this much of the bag from its start [s] (range 0 .. 1e+06)
+    start_offset: 0.0
+    # Topics to play (as recorded, absolute), separated by spaces or commas; empty: all
+    topics: ''
+    # Topic renames FROM:=TO, separated by spaces or commas (TO relative to the namespace or absolute)
+    remap: ''
+    # Start again at the end
+    loop: false
+    # Wait this long before playing (subscribers connect) [s] (range 0 .. 60)
+    start_delay: 1.0

@@ -1,13 +1,16 @@
 #!/usr/bin/env bash
 # The demo: the paper's deep cast (10 m, Figures 12-13) on the running ROS 2 stack (five node
-# processes, simulated plant), scored from what the nodes published, with a plot that overlays
-# the offline simulation of the same cast. Creates .venv on first use.
-# Output in out/demo/ (or $1): summary.json, samples.csv, run.png, params.yaml, logs/.
+# processes, simulated plant), recorded, scored from what the nodes published, and reported.
+# Creates .venv on first use. Output in out/demo/ (or $1): bag/ (rosbag2, MCAP), summary.json,
+# samples.csv, report.png (from the bag: depth, error, pulse rate), run.png (the run with the
+# offline simulation of the same cast overlaid), params.yaml, cast.yaml, logs/.
 set -euo pipefail
 source "$(dirname "$0")/lib/env.sh"
 out="${1:-$TETHER_ROOT/out/demo}"
 "$(dirname "$0")/run_cast.sh" --cast "$TETHER_ROOT/config/casts/deep.yaml" \
     --params "$TETHER_ROOT/config/bench.yaml" --out "$out"
 tether_select_executables
+"$TETHER_PY" -m tether_mpc.report "$out" --out "$out" \
+    --title "Deep cast (paper Figs. 12-13) on the ROS 2 stack, from its bag"
 "$TETHER_PY" -m tether_mpc.plotting "$out" --offline --out "$out/run.png" \
     --title "Deep cast (paper Figs. 12-13): dmc on the ROS 2 stack and offline"

@@ -6,7 +6,8 @@
 #                       [--namespace NS] [--out DIR] [--start-delay S] [--quiet]
 #
 # Output in DIR (default out/runs/<time>): params.yaml and cast.yaml (exactly what ran),
-# logs/<node>.log, samples.csv and summary.json. Ctrl-C stops the motor first, then the rest.
+# bag/ (every topic, rosbag2 MCAP), logs/<node>.log, samples.csv and summary.json.
+# Ctrl-C stops the motor first, then the rest.
 set -euo pipefail
 source "$(dirname "$0")/lib/env.sh"
 source "$(dirname "$0")/lib/stack.sh"
@@ -33,6 +34,7 @@ STACK_OUT="${STACK_OUT:-$TETHER_ROOT/out/runs/$(date +%Y%m%d-%H%M%S)}"
 mkdir -p "$STACK_OUT"
 STACK_OUT="$(cd "$STACK_OUT" && pwd)"
 
+STACK_MONITOR=1
 stack_prepare --cast "$cast" --start-delay "$start_delay" "${stack_args[@]}"
 echo "run_cast: cast $cast (${STACK_DURATION} s) starts in ${start_delay} s; output in $STACK_OUT"
 stack_trap_interrupt

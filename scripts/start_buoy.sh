@@ -5,7 +5,8 @@
 #                         [--out DIR]
 #
 # Then, from another shell: scripts/send.sh [--namespace NS] --depth 2.0 (or --cast FILE).
-# Logs go to DIR/logs (default out/buoys/<namespace>). Ctrl-C stops the motor first.
+# Logs go to DIR/logs (default out/buoys/<namespace>), the recording to DIR/bag-<time>.
+# Ctrl-C stops the motor first.
 set -euo pipefail
 source "$(dirname "$0")/lib/env.sh"
 source "$(dirname "$0")/lib/stack.sh"
@@ -28,6 +29,7 @@ STACK_OUT="${STACK_OUT:-$TETHER_ROOT/out/buoys/${STACK_NAMESPACE:-default}}"
 mkdir -p "$STACK_OUT"
 STACK_OUT="$(cd "$STACK_OUT" && pwd)"
 
+STACK_BAG="$STACK_OUT/bag-$(date +%Y%m%d-%H%M%S)"   # every session recorded
 stack_prepare "${stack_args[@]}"
 stack_trap_interrupt
 stack_start_nodes

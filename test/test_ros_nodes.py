@@ -85,6 +85,14 @@ def test_tank_cast_on_the_running_stack_is_tracked_and_agrees_with_offline(tmp_p
     assert online['samples'] == pytest.approx(offline['samples'], abs=2)
     assert online['pulses'] == pytest.approx(offline['pulses'], rel=0.05)
     assert online['controller'] == 'dmc' and online['qp_fallbacks'] == 0
+    # The run was recorded; the report rebuilt from the bag scores it the same.
+    from tether_mpc.report import main as report
+    assert report([str(out), '--json']) == 0
+    assert (out / 'report.png').stat().st_size > 10000
+    from tether_mpc.report import load_run
+    _, replayed = load_run(out)
+    assert replayed['samples'] == pytest.approx(online['samples'], abs=2)
+    assert replayed['mse_m2'] == pytest.approx(online['mse_m2'], rel=0.05)
     # Every node stopped, the motor first.
     assert 'all nodes stopped' in result.stdout
     assert 'motor stopped' in (out / 'logs' / 'stepper_pfm.log').read_text()
@@ -318,3 +326,18 @@ def test_ctrl_c_during_a_cast_stops_the_motor_first_and_leaves_no_process(tmp_pa
     assert 'motor stopped' in (out / 'logs' / 'stepper_pfm.log').read_text()
     leftover = subprocess.run(['pgrep', '-f', str(out / 'params.yaml')], capture_output=True)
     assert leftover.stdout == b''
+
+
+def test_an_open_loop_run_identifies_the_simulated_winch(tmp_path):
+    out = tmp_path / 'open_loop'
+    result = subprocess.run(
+        ['bash', str(ROOT / 'scripts' / 'open_loop.sh'), '--params', str(CONFIG / 'tank.yaml'),
+         '--set', 'sim_plant.lag=0.3', '--profile', '800:2 0:1 -800:2 0:1 1200:1 0:1',
+         '--out', str(out)], env=ros_env(), capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    identified = (out / 'identified.yaml').read_text()
+    values = dict(line.split(':') for line in identified.splitlines()
+                  if line.startswith('    '))
+    assert float(values['    model_gain']) == pytest.approx(1.0e-4, rel=0.03)
+    assert float(values['    model_lag']) == pytest.approx(0.3, abs=0.06)
+    assert float(values['    noise_std']) == pytest.approx(0.005, rel=0.3)

@@ -20,11 +20,11 @@ import subprocess
 import numpy as np
 import pytest
 from tether_mpc.core.settings import SettingsError
-from tether_mpc.nodes.cast_monitor import read_samples
-from tether_mpc.nodes.cast_monitor import rebuild_run
-from tether_mpc.nodes.cast_monitor import write_samples
 from tether_mpc.params import collect_parameters
 from tether_mpc.params import read_parameter_file
+from tether_mpc.runs import read_samples
+from tether_mpc.runs import rebuild_run
+from tether_mpc.runs import write_samples
 from tether_mpc.sim import simulate
 from tether_mpc.stack import prepare
 

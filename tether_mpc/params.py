@@ -35,7 +35,9 @@ from .core.settings import SettingsError
 from .core.settings import WinchLimits
 from .core.supervision import ControllerSupervision
 from .core.supervision import PlantNodeSettings
+from .core.supervision import PlayerSettings
 from .core.supervision import PublisherSettings
+from .core.supervision import RecorderSettings
 from .core.supervision import SensorCheckSettings
 from .core.supervision import StepperSettings
 from .core.trajectory import CastPlanError
@@ -68,6 +70,8 @@ NODE_SETTINGS = {
     'dmc_controller': (DmcSettings, ControllerSupervision, WinchLimits),
     'stepper_pfm': (StepperSettings, WinchLimits),
     'sim_plant': (PlantSettings, PlantNodeSettings, DepthSettings, WinchLimits),
+    'recorder': (RecorderSettings,),
+    'player': (PlayerSettings,),
 }
 SHARED_SETTINGS = (WinchLimits,)
 
@@ -327,7 +331,7 @@ def parse_cast(text):
 
 
 def main(argv=None):
-    """Print the defaults file (``--defaults``), the README table (``--markdown``), or check files."""
+    """Print the defaults file (``--defaults``) or README table (``--markdown``); check files."""
     args = sys.argv[1:] if argv is None else argv
     if args == ['--defaults']:
         print(defaults_text(), end='')

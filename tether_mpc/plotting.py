@@ -30,7 +30,7 @@ def _shade_holds(axis, time, hold_mask):
         axis.axvspan(time[start], time[min(stop, len(time) - 1)], color='0.92', zorder=0)
 
 
-def plot_runs(runs, path, title=''):
+def plot_runs(runs, path, title='', error_panel=False):
     """
     Write a PNG of one or more runs of the same cast.
 
@@ -43,32 +43,45 @@ def plot_runs(runs, path, title=''):
         Output file.
     title : str, optional
         Figure title.
+    error_panel : bool, optional
+        Add a panel of the tracking error (depth minus setpoint), as the paper's figures do.
 
     """
-    figure, (depth_axis, rate_axis) = plt.subplots(
-        2, 1, sharex=True, figsize=(9, 6.5), gridspec_kw={'height_ratios': [3, 2]})
+    count = 3 if error_panel else 2
+    ratios = [3, 2, 2] if error_panel else [3, 2]
+    figure, axes = plt.subplots(count, 1, sharex=True, figsize=(9, 3.3 * count),
+                                gridspec_kw={'height_ratios': ratios})
+    depth_axis, rate_axis = axes[0], axes[-1]
     first = runs[0][1]
-    _shade_holds(depth_axis, first.time, first.hold_mask)
-    _shade_holds(rate_axis, first.time, first.hold_mask)
+    for axis in axes:
+        _shade_holds(axis, first.time, first.hold_mask)
     depth_axis.plot(first.time, first.setpoint, 'k--', lw=1.2, label='setpoint')
     for label, run in runs:
         line, = depth_axis.plot(run.time, run.measured_depth, lw=0.6, alpha=0.45)
-        depth_axis.plot(run.time, run.true_depth, lw=1.4, color=line.get_color(),
+        color = line.get_color()
+        depth_axis.plot(run.time, run.true_depth, lw=1.4, color=color,
                         label=f'{label}: depth (measured pale)')
-        rate_axis.plot(run.time, run.pulse_rate, lw=1.0, color=line.get_color(), label=label)
+        if error_panel:
+            axes[1].plot(run.time, 1e3 * (run.true_depth - run.setpoint), lw=1.0, color=color,
+                         label=label)
+        rate_axis.plot(run.time, run.pulse_rate, lw=1.0, color=color, label=label)
     limit = first.max_pulse_rate
     for sign in (1, -1):
         rate_axis.axhline(sign * limit, color='r', lw=0.8, ls=':')
     depth_axis.invert_yaxis()  # depth positive down, drawn down as in the paper
     depth_axis.set_ylabel('depth (m, down)')
     depth_axis.legend(loc='best', fontsize=8)
-    depth_axis.grid(alpha=0.3)
     depth_axis.set_title(title or 'cast')
+    if error_panel:
+        axes[1].set_ylabel('error (mm, + too deep)')
+        axes[1].axhline(0.0, color='k', lw=0.6)
+        axes[1].legend(loc='best', fontsize=8)
     rate_axis.set_ylabel('pulse rate (Hz, + pays out)')
     rate_axis.set_xlabel('time (s)   shaded: holds')
     rate_axis.set_ylim(-1.15 * limit, 1.15 * limit)
-    rate_axis.grid(alpha=0.3)
     rate_axis.legend(loc='best', fontsize=8)
+    for axis in axes:
+        axis.grid(alpha=0.3)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
@@ -99,7 +112,7 @@ def plot_run_folder(folder, path=None, offline=False, title=None):
 
     from .core.dmc import DmcSettings
     from .core.settings import WinchLimits
-    from .nodes.cast_monitor import read_samples
+    from .runs import read_samples
     from .params import collect_parameters
     from .params import load_cast
     from .params import node_settings

@@ -6,12 +6,19 @@ STACK_NODES=(sim_plant stepper_pfm depth_sensor dmc_controller trajectory_publis
 declare -A STACK_PIDS=()
 
 # stack_prepare ARGS...: check and write STACK_OUT/params.yaml (python -m tether_mpc.stack
-# arguments); sets STACK_DURATION (the cast's length, s). Exits 2 on bad input, before
-# anything starts.
+# arguments); sets STACK_DURATION (the cast's length, s) and STACK_BAG (default
+# STACK_OUT/bag). Exits 2 on bad input, before anything starts.
 stack_prepare() {
     mkdir -p "$STACK_OUT/logs"
     tether_select_executables || exit 1
-    STACK_DURATION="$("$TETHER_PY" -m tether_mpc.stack --out "$STACK_OUT" "$@")" || exit 2
+    # The cast starts once the controller, the recorder and the monitor listen (as many as run).
+    local listeners=$(( 1 + ${STACK_RECORD:-1} + ${STACK_MONITOR:-0} ))
+    STACK_BAG="${STACK_BAG:-$STACK_OUT/bag}"
+    # Through the parameter file: a -p on the command line does not override a node's own
+    # section of a --params-file.
+    STACK_DURATION="$("$TETHER_PY" -m tether_mpc.stack --out "$STACK_OUT" "$@" \
+        --set "trajectory_publisher.wait_for_subscribers=$listeners" \
+        --set "recorder.output=$STACK_BAG")" || exit 2
     STACK_ROS_ARGS=(--ros-args --params-file "$STACK_OUT/params.yaml")
     if [ -n "${STACK_NAMESPACE:-}" ]; then
         STACK_ROS_ARGS+=(-r "__ns:=/${STACK_NAMESPACE#/}")
@@ -28,10 +35,17 @@ stack_start() {
     echo "started $name (pid $!): ${TETHER_ARGV[*]} $*"
 }
 
+# stack_start_nodes: the recorder first (into STACK_BAG, replaced; none if STACK_RECORD=0), so
+# that it hears everything, then the nodes.
 stack_start_nodes() {
     local name
     echo "ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE" \
         "namespace=/${STACK_NAMESPACE#/} logs in $STACK_OUT/logs"
+    if [ "${STACK_RECORD:-1}" = 1 ]; then
+        rm -rf "$STACK_BAG"
+        stack_start recorder "${STACK_ROS_ARGS[@]}"
+        sleep 0.5  # the recorder's subscriptions exist before the first message is sent
+    fi
     for name in "${STACK_NODES[@]}"; do
         stack_start "$name" "${STACK_ROS_ARGS[@]}"
     done
@@ -65,11 +79,16 @@ stack_stop() {
     done
 }
 
-# The motor first, then everything else.
+# The motor first, then everything else, the recorder last (it records the stop).
 stack_stop_all() {
+    local name others=()
     trap - INT TERM
     stack_stop stepper_pfm
-    stack_stop "${!STACK_PIDS[@]}"
+    for name in "${!STACK_PIDS[@]}"; do
+        [ "$name" = recorder ] || others+=("$name")
+    done
+    [ "${#others[@]}" = 0 ] || stack_stop "${others[@]}"
+    stack_stop recorder
     echo "all nodes stopped"
 }
 

@@ -115,8 +115,11 @@ class PublisherSettings(Settings):
         'control period', low=0.001, high=10.0)
     cast_file: str = setting('', '', 'Cast plan YAML to run at start; empty: wait for commands')
     start_delay: float = setting(
-        2.0, 's', 'Wait after start before running cast_file (the stack connects meanwhile)',
-        low=0.0, high=3600.0)
+        2.0, 's', 'Wait this long before running cast_file, counted from when '
+        'wait_for_subscribers listen', low=0.0, high=3600.0)
+    wait_for_subscribers: int = setting(
+        1, '', 'Subscribers of depth_setpoint_preview (the controller, a recorder) to wait for '
+        'before counting start_delay', low=0, high=100)
 
 
 @dataclass(frozen=True)
@@ -230,3 +233,36 @@ class PressureCheck:
         """Forget the history (after a tare or a sensor restart)."""
         self._last = None
         self._candidates.clear()
+
+
+@dataclass(frozen=True)
+class RecorderSettings(Settings):
+    """What the recorder writes, where, and how often it makes the bag safe."""
+
+    output: str = setting('', '', 'Bag folder to create; empty: bags/<date-time> here')
+    storage: str = setting('mcap', '', 'Bag storage', choices=('mcap', 'sqlite3'))
+    topics: str = setting(
+        '', '', 'Topics to record, separated by spaces or commas, relative to the namespace; '
+        'empty: every topic of the stack')
+    flush_period: float = setting(
+        1.0, 's', 'How often the bag is made readable on disk: a killed recorder loses at most '
+        'this much', low=0.05, high=60.0)
+
+
+@dataclass(frozen=True)
+class PlayerSettings(Settings):
+    """What the player replays, and how."""
+
+    bag: str = setting('', '', 'Bag folder to play (required)')
+    rate: float = setting(1.0, '', 'Playback speed factor', low=0.01, high=100.0)
+    start_offset: float = setting(0.0, 's', 'Skip this much of the bag from its start',
+                                  low=0.0, high=1.0e6)
+    topics: str = setting(
+        '', '', 'Topics to play (as recorded, absolute), separated by spaces or commas; empty: '
+        'all')
+    remap: str = setting(
+        '', '', 'Topic renames FROM:=TO, separated by spaces or commas (TO relative to the '
+        'namespace or absolute)')
+    loop: bool = setting(False, '', 'Start again at the end')
+    start_delay: float = setting(1.0, 's', 'Wait this long before playing (subscribers connect)',
+                                 low=0.0, high=60.0)

@@ -269,6 +269,9 @@ def run(node_class, args=None):
     status = 0
     try:
         node = node_class()
+        # A signal's Python handler runs only when the executor's wait returns: this timer
+        # bounds that wait, so Ctrl-C acts within 0.2 s even on a node with nothing to do.
+        node.create_timer(0.2, lambda: None)
         rclpy.spin(node)
     except StartupError as error:
         rclpy.logging.get_logger(node_class.NAME).fatal(str(error))
@@ -283,3 +286,22 @@ def run(node_class, args=None):
                 node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+def run_tool(make_node, body, args):
+    """
+    Run a command-line tool as a node: ``body(node)`` returns the exit status.
+
+    Ctrl-C or SIGTERM ends it with status 130; the node and context are always cleaned up.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    node = make_node()
+    try:
+        return body(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 130
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()

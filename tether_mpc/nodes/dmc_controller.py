@@ -15,8 +15,8 @@
 """
 ``dmc_controller``: depth and setpoints in, winch speed out.
 
-Subscribes ``depth`` (std_msgs/Float64, m, down), ``depth_setpoint_preview`` (the trajectory
-publisher's preview) and ``winch/pulse_rate`` (the rate the stepper applied, Hz); steps the DMC
+Subscribes ``depth`` (std_msgs/Float64, m, down) and ``depth_setpoint_preview`` (the trajectory
+publisher's preview); steps the DMC
 estimator and controller on each depth reading (at most once per ``control_period``) and
 publishes ``winch/cmd_vel`` (geometry_msgs/Twist: linear.z = payload vertical speed, m/s,
 REP-103 positive up). With no fresh depth or setpoint it commands zero and says so; when they
@@ -42,6 +42,7 @@ from .common import SettingsNode
 from ..core import dmc
 from ..core.settings import WinchLimits
 from ..core.stepper import pulse_rate_to_speed
+from ..core.stepper import PulseLimiter
 from ..core.supervision import ControllerSupervision
 from ..core.supervision import Watchdog
 from ..core.trajectory import resample_preview
@@ -65,7 +66,10 @@ class DmcControllerNode(SettingsNode):
         self.depth_watch = Watchdog(supervision.depth_timeout)
         self.preview_watch = Watchdog(supervision.setpoint_timeout)
         self.preview = None        # (values, spacing)
-        self.applied_rate = None   # Hz, latest the stepper reported
+        # The rate the motor runs at, as the offline simulator has it: our commands through the
+        # stepper's limits. (Listening to winch/pulse_rate instead would wake this node 50
+        # times a second more for the same number.)
+        self.motor = PulseLimiter(self.settings[WinchLimits])
         self.command = 0.0         # Hz, latest commanded
         self.last_step = None      # s
         self.steps = 0
@@ -76,7 +80,6 @@ class DmcControllerNode(SettingsNode):
         self.create_subscription(Float64, 'depth', self.on_depth, SENSOR_QOS)
         self.create_subscription(Float64MultiArray, 'depth_setpoint_preview', self.on_preview,
                                  COMMAND_QOS)
-        self.create_subscription(Float64, 'winch/pulse_rate', self.on_pulse_rate, SENSOR_QOS)
         # Checks for silence often enough to act within depth_timeout, not every period.
         self.create_timer(supervision.depth_timeout / 3.0, self.watch_inputs)
         self.create_timer(1.0, self.publish_status)
@@ -94,9 +97,6 @@ class DmcControllerNode(SettingsNode):
         if ControllerSupervision in changed:
             self.depth_watch.timeout = changed[ControllerSupervision].depth_timeout
             self.preview_watch.timeout = changed[ControllerSupervision].setpoint_timeout
-
-    def on_pulse_rate(self, message):
-        self.applied_rate = message.data
 
     def on_preview(self, message):
         try:
@@ -120,7 +120,7 @@ class DmcControllerNode(SettingsNode):
                 and now - self.last_step < 0.75 * settings.control_period):
             return  # a sensor faster than the control rate: decimate
         self.last_step = now
-        applied = self.command if self.applied_rate is None else self.applied_rate
+        applied = self.motor.rate
         if was_stale:
             # First reading, or back after a gap: start from what is measured, not from a
             # prediction run on without measurements.
@@ -145,10 +145,12 @@ class DmcControllerNode(SettingsNode):
     def watch_inputs(self):
         now = now_seconds(self)
         if self.depth_watch.expired(now) and self.state != NO_DEPTH:
-            self._command(0.0, STALE_DEPTH)
+            self._command(0.0, STALE_DEPTH, period=self.depth_watch.timeout / 3.0)
 
-    def _command(self, pulse_rate, state):
+    def _command(self, pulse_rate, state, period=None):
         self.command = float(pulse_rate)
+        self.motor.step(self.command, self.controller.settings.control_period
+                        if period is None else period)
         self.steps += 1
         message = Twist()
         message.linear.z = pulse_rate_to_speed(self.command,

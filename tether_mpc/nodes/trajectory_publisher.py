@@ -68,7 +68,7 @@ class TrajectoryPublisherNode(SettingsNode):
         self.plan_source = ''
         self.measured_depth = None
         self._state = None
-        self._pending = None  # (plan, source, start time): cast_file waiting for its start
+        self._pending = None  # [plan, source, start time or None]: cast_file waiting to start
         self._last_preview = -math.inf
         if publisher.cast_file:
             try:
@@ -76,7 +76,7 @@ class TrajectoryPublisherNode(SettingsNode):
                 self._trajectory_for(plan)  # refuse a bad file before starting
             except CastPlanError as error:
                 raise StartupError(f'{self.NAME}: cast_file: {error}') from None
-            self._pending = (plan, publisher.cast_file, now_seconds(self) + publisher.start_delay)
+            self._pending = [plan, publisher.cast_file, None]
         self.setpoint_pub = self.create_publisher(Float64, 'depth_setpoint', COMMAND_QOS)
         self.preview_pub = self.create_publisher(Float64MultiArray, 'depth_setpoint_preview',
                                                  COMMAND_QOS)
@@ -185,7 +185,8 @@ class TrajectoryPublisherNode(SettingsNode):
 
     def tick(self):
         now = now_seconds(self)
-        if self._pending is not None and now >= self._pending[2]:
+        self._schedule_pending(now)
+        if self._pending is not None and self._pending[2] is not None and now >= self._pending[2]:
             plan, source, _ = self._pending
             error = self.begin(plan, source, now=now)
             if error is None:
@@ -208,6 +209,22 @@ class TrajectoryPublisherNode(SettingsNode):
         values = self.trajectory.preview(now - period, period, count + 1)  # now, now + period..
         self.preview_pub.publish(preview_message(values, period))
         self._last_preview = now
+
+    def _schedule_pending(self, now):
+        """Fix the cast_file's start once enough subscribers listen to the preview."""
+        if self._pending is None or self._pending[2] is not None:
+            return
+        publisher = self.settings[PublisherSettings]
+        listening = self.preview_pub.get_subscription_count()
+        if listening >= publisher.wait_for_subscribers:
+            self._pending[2] = now + publisher.start_delay
+            self.get_logger().info(f'{listening} subscriber(s) on the preview: the cast starts '
+                                   f'in {publisher.start_delay:g} s')
+        else:
+            self.get_logger().info(
+                f'waiting for {publisher.wait_for_subscribers} subscriber(s) on '
+                f'depth_setpoint_preview before the cast ({listening} so far)',
+                throttle_duration_sec=5.0)
 
     def _publish_state(self, now):
         trajectory = self.trajectory

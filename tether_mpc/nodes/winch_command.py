@@ -29,13 +29,10 @@ new plan is done. Exit status 0 when sent (and done), 1 when nobody listened or 
 
 import argparse
 import json
-import signal
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from std_msgs.msg import Empty
 from std_msgs.msg import Float64
@@ -44,6 +41,7 @@ from std_msgs.msg import String
 from .common import COMMAND_QOS
 from .common import LATCHED_QOS
 from .common import now_seconds
+from .common import run_tool
 from ..core.trajectory import CastPlanError
 from ..core.trajectory import DONE
 
@@ -82,37 +80,30 @@ def main(args=None):
     except CastPlanError as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    node = Node('winch_command')
+    return run_tool(lambda: Node('winch_command'),
+                    lambda node: _send(node, topic, message, options), argv)
+
+
+def _send(node, topic, message, options):
     states = []
     node.create_subscription(String, 'cast_state', lambda m: states.append(json.loads(m.data)),
                              LATCHED_QOS)
     publisher = node.create_publisher(type(message), topic, COMMAND_QOS)
-    status = 1
-    try:
-        deadline = now_seconds(node) + options.timeout
-        while publisher.get_subscription_count() == 0 and now_seconds(node) < deadline:
+    deadline = now_seconds(node) + options.timeout
+    while publisher.get_subscription_count() == 0 and now_seconds(node) < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    if publisher.get_subscription_count() == 0:
+        print(f'error: nobody subscribes to {node.resolve_topic_name(topic)} (is the stack '
+              'running, in this namespace and ROS_DOMAIN_ID?)', file=sys.stderr)
+        return 1
+    if topic != 'tare':
+        # The latched cast state tells which plan runs now, so a refusal can be told apart.
+        while not states and now_seconds(node) < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)
-        if publisher.get_subscription_count() == 0:
-            print(f'error: nobody subscribes to {node.resolve_topic_name(topic)} (is the stack '
-                  'running, in this namespace and ROS_DOMAIN_ID?)', file=sys.stderr)
-            return 1
-        if topic != 'tare':
-            # The latched cast state tells which plan runs now, so a refusal can be told apart.
-            rclpy.spin_once(node, timeout_sec=0.0)
-            while not states and now_seconds(node) < deadline:
-                rclpy.spin_once(node, timeout_sec=0.05)
-        before = states[-1].get('plan', 0) if states else 0
-        publisher.publish(message)
-        print(f'sent to {node.resolve_topic_name(topic)}', flush=True)
-        status = _follow(node, states, before, options) if topic != 'tare' else 0
-    except (KeyboardInterrupt, ExternalShutdownException):
-        status = 130
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    before = states[-1].get('plan', 0) if states else 0
+    publisher.publish(message)
+    print(f'sent to {node.resolve_topic_name(topic)}', flush=True)
+    return _follow(node, states, before, options) if topic != 'tare' else 0
 
 
 def _follow(node, states, before, options):

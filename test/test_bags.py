@@ -1,0 +1,122 @@
+# Copyright 2026 The tether_mpc authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Bags written and read without ROS; identification of a known simulated plant."""
+
+import math
+
+from mcap.reader import make_reader
+import numpy as np
+import pytest
+from tether_mpc.bag import BagWriter
+from tether_mpc.bag import read_bag
+from tether_mpc.bag import TYPESTORE
+from tether_mpc.core.plant import PlantSettings
+from tether_mpc.core.plant import WinchPlant
+from tether_mpc.core.settings import WinchLimits
+from tether_mpc.identify import identify
+from tether_mpc.identify import lagged_travel
+
+FLOAT64 = 'std_msgs/msg/Float64'
+
+
+def _serialized(value):
+    return TYPESTORE.serialize_cdr(TYPESTORE.types[FLOAT64](data=float(value)), FLOAT64)
+
+
+def _mcap_values(bag):
+    files = list(bag.glob('*.mcap'))
+    assert len(files) == 1
+    with open(files[0], 'rb') as stream:
+        reader = make_reader(stream)
+        return [(channel.topic, message.log_time)
+                for _, channel, message in reader.iter_messages()]
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_a_bag_is_readable_after_each_flush_and_complete_after_close(tmp_path, storage):
+    bag = tmp_path / 'bag'
+    writer = BagWriter(bag, storage)
+    writer.add_topic('/depth', FLOAT64)
+    for i in range(100):
+        writer.write('/depth', 10 ** 9 + i * 10 ** 7, _serialized(i))
+        if i == 59:
+            writer.flush()
+    # As a SIGKILL would leave it: everything up to the last flush, nothing after.
+    seen = read_bag(bag)['/depth']
+    assert [m.data for _, m in seen] == list(range(60))
+    if storage == 'mcap':
+        assert len(_mcap_values(bag)) == 60  # an independent reader agrees
+    writer.flush()
+    writer.write('/depth', 3 * 10 ** 9, _serialized(100))
+    writer.close()
+    seen = read_bag(bag)['/depth']
+    assert len(seen) == 101 and seen[0][0] == pytest.approx(1.0) and seen[-1][1].data == 100
+    if storage == 'mcap':
+        assert len(_mcap_values(bag)) == 101
+
+
+def test_a_bag_refuses_an_existing_folder_and_an_unknown_storage(tmp_path):
+    with pytest.raises(ValueError, match='storage'):
+        BagWriter(tmp_path / 'a', 'hdf5')
+    (tmp_path / 'b').mkdir()
+    with pytest.raises(Exception, match='exists'):
+        BagWriter(tmp_path / 'b')
+
+
+def _open_loop(gain, lag, noise, profile, period=0.05, seed=3):
+    settings = PlantSettings(gain=gain, lag=lag, noise_std=noise, seed=seed)
+    plant = WinchPlant(settings, WinchLimits(max_pulse_accel=1.0e6), period)
+    rates = np.concatenate([np.full(int(round(seconds / period)), rate)
+                            for rate, seconds in profile])
+    depth = [plant.measured_depth]
+    for rate in rates:
+        depth.append(plant.step(rate))
+    time = period * np.arange(rates.size + 1)
+    return time, np.array(depth), np.append(rates, 0.0)
+
+
+PROFILE = [(600, 2.0), (0, 1.0), (-600, 2.0), (0, 1.0), (1200, 1.5), (0, 1.0), (-1200, 1.5),
+           (0, 1.0)]
+
+
+@pytest.mark.parametrize('lag', [0.0, 0.3])
+def test_identify_recovers_a_known_plant_within_its_stated_uncertainty(lag):
+    time, depth, rate = _open_loop(1.0e-4, lag, 0.005, PROFILE)
+    result = identify(time, depth + 2.0, rate)  # starting 2 m down changes nothing
+    assert result.gain == pytest.approx(1.0e-4, rel=0.02)
+    assert abs(result.gain - 1.0e-4) < 4.0 * result.gain_std
+    assert result.lag == pytest.approx(lag, abs=0.05)
+    assert result.noise_std == pytest.approx(0.005, rel=0.25)
+    assert result.warnings == []
+    text = result.parameters_text('test')
+    assert "'/**/dmc_controller':" in text and 'model_gain: 0.0001' in text
+
+
+def test_identify_warns_when_the_data_cannot_support_a_fit():
+    time, depth, rate = _open_loop(1.0e-4, 0.0, 0.05, [(50, 3.0)])
+    result = identify(time, depth, rate)
+    assert any('gain is not well determined' in w for w in result.warnings)
+    assert any('lag cannot be told apart' in w for w in result.warnings)
+    with pytest.raises(ValueError, match='at least 20'):
+        identify(time[:10], depth[:10], rate[:10])
+
+
+def test_lagged_travel_is_the_integral_of_a_first_order_lag():
+    time = np.linspace(0.0, 5.0, 501)
+    travel = lagged_travel(time, np.full(501, 100.0), 0.5)
+    exact = 100.0 * (time - 0.5 * (1.0 - np.exp(-time / 0.5)))
+    assert np.allclose(travel, exact, atol=1e-9)
+    assert lagged_travel(time, np.full(501, 100.0), 0.0)[-1] == pytest.approx(500.0)
+    assert math.isclose(travel[0], 0.0)

@@ -1,0 +1,97 @@
+# Copyright 2026 The tether_mpc authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Recording and replaying the running stack (real node processes over DDS)."""
+
+import signal
+import time
+
+from mcap.reader import make_reader
+import pytest
+from sensor_msgs.msg import FluidPressure
+from std_msgs.msg import Float64
+from tether_mpc.bag import read_bag
+from tether_mpc.nodes.common import SENSOR_QOS
+from tether_mpc.stack import Probe
+from tether_mpc.stack import Stack
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def cleanup():
+    items = []
+    yield items
+    for item in reversed(items):
+        item.stop() if isinstance(item, Stack) else item.close()
+
+
+def _record(cleanup, folder, namespace, seconds, storage='mcap'):
+    """Run sim_plant and depth_sensor with a recorder; return (stack, bag folder)."""
+    bag = folder / 'bag'
+    stack = Stack(folder, namespace, nodes=('recorder', 'sim_plant', 'depth_sensor'),
+                  sets=[f'recorder.output={bag}', f'recorder.storage={storage}',
+                        'recorder.topics=pressure depth sim/true_depth'])
+    cleanup.append(stack)
+    probe = Probe(namespace, 'bag_probe')
+    cleanup.append(probe)
+    seen = probe.record(Float64, 'depth', SENSOR_QOS)
+    assert probe.spin_until(lambda: len(seen) > 10, 15.0)
+    probe.spin_for(seconds)
+    return stack, bag
+
+
+def test_a_recorder_killed_with_sigkill_leaves_a_bag_that_opens_with_all_but_the_last_second(
+        cleanup, tmp_path):
+    stack, bag = _record(cleanup, tmp_path, '/kill_test', 3.0)
+    killed = time.time()
+    stack.kill('recorder', signal.SIGKILL)
+    messages = read_bag(bag)
+    pressure = messages['/kill_test/pressure']
+    assert len(pressure) > 40
+    # Flushed every second: what is lost is at most the last second (and a little for the
+    # flush itself).
+    assert killed - pressure[-1][0] < 1.0 + 0.2
+    with open(next(bag.glob('*.mcap')), 'rb') as stream:  # an independent MCAP reader
+        count = sum(1 for _ in make_reader(stream).iter_messages())
+    assert count == sum(len(v) for v in messages.values())
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_a_recorded_run_replays_the_same_messages_with_their_timing(cleanup, tmp_path, storage):
+    stack, bag = _record(cleanup, tmp_path / 'rec', '/rec', 2.0, storage)
+    assert stack.stop()['recorder'] == 0
+    assert 'closed' in stack.log('recorder')
+    recorded = read_bag(bag)['/rec/pressure']
+    # Replay the recorded pressure into a fresh depth_sensor in another namespace.
+    replay = Stack(tmp_path / 'play', '/play', nodes=('depth_sensor', 'player'),
+                   sets=[f'player.bag={bag}', 'player.topics=/rec/pressure',
+                         'player.remap=/rec/pressure:=pressure', 'player.start_delay=2.0'])
+    cleanup.append(replay)
+    probe = Probe('/play', 'play_probe')
+    cleanup.append(probe)
+    played = probe.record(FluidPressure, 'pressure', SENSOR_QOS,
+                          lambda m: (m.header.stamp.sec, m.header.stamp.nanosec,
+                                     m.fluid_pressure))
+    depths = probe.record(Float64, 'depth', SENSOR_QOS)
+    assert probe.spin_until(lambda: replay.processes['player'].poll() is not None, 30.0)
+    assert replay.processes['player'].returncode == 0
+    probe.spin_for(0.3)
+    sent = [(m.header.stamp.sec, m.header.stamp.nanosec, m.fluid_pressure) for _, m in recorded]
+    values = [v for _, v in played]
+    assert values == sent  # the same messages, in order, none lost or added
+    gaps = [b[0] - a[0] for a, b in zip(played, played[1:])]
+    recorded_gaps = [b[0] - a[0] for a, b in zip(recorded, recorded[1:])]
+    assert sum(gaps) == pytest.approx(sum(recorded_gaps), abs=0.1)
+    assert len(depths) == len(sent)  # the fresh depth_sensor took every replayed reading

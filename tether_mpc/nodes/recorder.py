@@ -1,0 +1,107 @@
+# Copyright 2026 The tether_mpc authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``recorder``: record the stack's topics into a rosbag2 bag (MCAP by default, or SQLite3).
+
+Subscribes to each chosen topic as serialized messages and writes them with their receive
+time. The bag is made readable on disk every ``flush_period`` (a SIGKILL loses at most that
+much) and closed properly on Ctrl-C or SIGTERM; ``ros2 bag info`` / ``ros2 bag play`` read it.
+Topics that are not of the stack (``topics`` may name any) are recorded once they appear, with
+the type the graph reports.
+"""
+
+import datetime
+import re
+
+from .common import now_seconds
+from .common import run
+from .common import SENSOR_QOS
+from .common import SettingsNode
+from .common import StartupError
+from .topics import message_class
+from .topics import STACK_TOPICS
+from ..bag import BagWriter
+from ..core.supervision import RecorderSettings
+
+
+def split_names(text):
+    """Split a parameter's list of names, separated by spaces or commas."""
+    return [name for name in re.split(r'[\s,]+', text.strip()) if name]
+
+
+class RecorderNode(SettingsNode):
+    """Serialized messages to a bag, flushed as it goes."""
+
+    NAME = 'recorder'
+
+    def __init__(self):
+        super().__init__()
+        settings = self.settings[RecorderSettings]
+        output = settings.output or datetime.datetime.now().strftime('bags/%Y%m%d-%H%M%S')
+        try:
+            self.bag = BagWriter(output, settings.storage)
+        except Exception as error:  # rosbags raises its own errors; all mean "cannot write"
+            raise StartupError(f'{self.NAME}: cannot create bag {output}: {error}') from None
+        self.output = output
+        wanted = split_names(settings.topics) or list(STACK_TOPICS)
+        self.pending = {self.resolve_topic_name(name): name for name in wanted}
+        self.counts = {}
+        self.subscribe_known()
+        self.create_timer(settings.flush_period, self.flush)
+        self.get_logger().info(f'recording {len(wanted)} topic(s) into {output} '
+                               f'({settings.storage})')
+
+    def subscribe_known(self):
+        """Subscribe to every wanted topic whose type is known (the stack's, or the graph's)."""
+        graph = dict(self.get_topic_names_and_types())
+        for topic, relative in list(self.pending.items()):
+            if relative in STACK_TOPICS:
+                type_name, qos = STACK_TOPICS[relative]
+            elif topic in graph:
+                type_name, qos = graph[topic][0], SENSOR_QOS
+            else:
+                continue
+            try:
+                message_type = message_class(type_name)
+            except ValueError as error:
+                self.get_logger().warning(f'not recording {topic}: {error}')
+                del self.pending[topic]
+                continue
+            self.bag.add_topic(topic, type_name)
+            self.counts[topic] = 0
+            self.create_subscription(message_type, topic, self._writer(topic), qos, raw=True)
+            del self.pending[topic]
+
+    def _writer(self, topic):
+        def write(data):
+            self.bag.write(topic, self.get_clock().now().nanoseconds, data)
+            self.counts[topic] += 1
+        return write
+
+    def flush(self):
+        if self.pending:
+            self.subscribe_known()
+        self.bag.flush()
+
+    def stop_safely(self):
+        self.bag.close()
+        total = sum(self.counts.values())
+        self.get_logger().info(f'bag {self.output} closed: {total} messages at '
+                               f'{now_seconds(self):.1f} s')
+
+
+def main(args=None):
+    """Entry point of ``ros2 run tether_mpc recorder``."""
+    return run(RecorderNode, args)
