@@ -53,7 +53,7 @@
     cast_file: ''
     # Wait this long before playing (subscribers connect) [s] (range 0 .. 60)
     start_delay: 2.0
-    # Subscribers of depth_setpoint_preview (the controller, a recorder) to wait for before counting start_delay (range 0 .. 100)
+    # Before start_delay, wait until every played topic has this many subscribers (range 0 .. 100)
     wait_for_subscribers: 1
 
 '/**/dmc_controller':
@@ -158,3 +158,5 @@
     loop: false
     # Wait this long before playing (subscribers connect) [s] (range 0 .. 60)
     start_delay: 1.0
+    # Before start_delay, wait until every played topic has this many subscribers (range 0 .. 100)
+    wait_for_subscribers: 0

@@ -39,7 +39,8 @@ def test_colcon_build_installs_executables_and_the_ament_index_marker(tmp_path):
     assert result.returncode == 0, result.stdout + result.stderr
     install = tmp_path / 'install' / 'tether_mpc'
     for name in ('sim', 'depth_sensor', 'trajectory_publisher', 'dmc_controller', 'stepper_pfm',
-                 'sim_plant', 'cast_monitor', 'winch_command'):
+                 'sim_plant', 'cast_monitor', 'winch_command', 'recorder', 'player',
+                 'open_loop'):
         installed = install / 'lib' / 'tether_mpc' / name
         assert installed.is_file() and os.access(installed, os.X_OK), name
     executable = install / 'lib' / 'tether_mpc' / 'sim'

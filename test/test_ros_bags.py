@@ -77,7 +77,8 @@ def test_a_recorded_run_replays_the_same_messages_with_their_timing(cleanup, tmp
     # Replay the recorded pressure into a fresh depth_sensor in another namespace.
     replay = Stack(tmp_path / 'play', '/play', nodes=('depth_sensor', 'player'),
                    sets=[f'player.bag={bag}', 'player.topics=/rec/pressure',
-                         'player.remap=/rec/pressure:=pressure', 'player.start_delay=2.0'])
+                         'player.remap=/rec/pressure:=pressure', 'player.start_delay=0.5',
+                         'player.wait_for_subscribers=2'])  # the probe, the depth_sensor
     cleanup.append(replay)
     probe = Probe('/play', 'play_probe')
     cleanup.append(probe)

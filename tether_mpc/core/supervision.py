@@ -266,3 +266,6 @@ class PlayerSettings(Settings):
     loop: bool = setting(False, '', 'Start again at the end')
     start_delay: float = setting(1.0, 's', 'Wait this long before playing (subscribers connect)',
                                  low=0.0, high=60.0)
+    wait_for_subscribers: int = setting(
+        0, '', 'Before start_delay, wait until every played topic has this many subscribers',
+        low=0, high=100)

@@ -21,9 +21,9 @@ Usage::
         [--ros-args -r __ns:=/buoy3]
 
 After a second at rest, each ``RATE:SECONDS`` step is held for its time (pulse rate in Hz,
-positive paying out); the tool publishes ``winch/cmd_vel`` every ``period`` (converted with ``depth_per_pulse``, which
-``stepper_pfm`` converts back), then zero, and exits. Record it (``recorder``) and fit it with
-``python -m tether_mpc.identify``.
+positive paying out); the tool publishes ``winch/cmd_vel`` every ``period`` (converted with
+``depth_per_pulse``, which ``stepper_pfm`` converts back), then zero, and exits. Record it
+(``recorder``) and fit it with ``python -m tether_mpc.identify``.
 """
 
 import argparse

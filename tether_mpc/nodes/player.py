@@ -90,6 +90,10 @@ class PlayerNode(SettingsNode):
 
     def _play(self):
         settings = self.settings[PlayerSettings]
+        while min(p.get_subscription_count() for p in self.publishers_by_topic.values()) < (
+                settings.wait_for_subscribers):
+            if self._stop.wait(0.05):
+                return
         if self._stop.wait(settings.start_delay):
             return
         first = self.messages[0][2] + int(settings.start_offset * 1e9)
