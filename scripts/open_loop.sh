@@ -13,24 +13,19 @@ source "$(dirname "$0")/lib/stack.sh"
 
 usage() { sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 
-STACK_NAMESPACE="" STACK_OUT="" profile=()
-stack_args=() params=()
+profile=()
 while [ $# -gt 0 ]; do
+    stack_common_option "$@"
+    if [ "$STACK_SHIFT" -gt 0 ]; then shift "$STACK_SHIFT"; continue; fi
     case "$1" in
         --profile) profile=(--profile "${2:?--profile needs steps}"); shift 2 ;;
-        --params) stack_args+=(--params "$2"); params+=(--params "$2"); shift 2 ;;
-        --set) stack_args+=(--set "${2:?--set needs NODE.PARAM=VALUE}"); shift 2 ;;
-        --namespace) STACK_NAMESPACE="${2:?--namespace needs a name}"; shift 2 ;;
-        --out) STACK_OUT="${2:?--out needs a folder}"; shift 2 ;;
         -h|--help) usage ;;
         *) echo "open_loop.sh: unknown argument $1" >&2; usage ;;
     esac
 done
-STACK_OUT="${STACK_OUT:-$TETHER_ROOT/out/open_loop/$(date +%Y%m%d-%H%M%S)}"
-mkdir -p "$STACK_OUT"
-STACK_OUT="$(cd "$STACK_OUT" && pwd)"
+stack_out_folder "$TETHER_ROOT/out/open_loop/$(date +%Y%m%d-%H%M%S)"
 
-stack_prepare "${stack_args[@]}"
+stack_prepare
 STACK_NODES=(sim_plant stepper_pfm depth_sensor)   # no controller: open loop
 stack_trap_interrupt
 stack_start_nodes

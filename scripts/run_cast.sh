@@ -14,15 +14,12 @@ source "$(dirname "$0")/lib/stack.sh"
 
 usage() { sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 
-cast="" STACK_NAMESPACE="" STACK_OUT="" start_delay="2.0" quiet=()
-stack_args=()
+cast="" start_delay="2.0" quiet=()
 while [ $# -gt 0 ]; do
+    stack_common_option "$@"
+    if [ "$STACK_SHIFT" -gt 0 ]; then shift "$STACK_SHIFT"; continue; fi
     case "$1" in
         --cast) cast="${2:?--cast needs a file}"; shift 2 ;;
-        --params) stack_args+=(--params "${2:?--params needs a file}"); shift 2 ;;
-        --set) stack_args+=(--set "${2:?--set needs NODE.PARAM=VALUE}"); shift 2 ;;
-        --namespace) STACK_NAMESPACE="${2:?--namespace needs a name}"; shift 2 ;;
-        --out) STACK_OUT="${2:?--out needs a folder}"; shift 2 ;;
         --start-delay) start_delay="${2:?--start-delay needs seconds}"; shift 2 ;;
         --quiet) quiet=(--quiet); shift ;;
         -h|--help) usage ;;
@@ -30,12 +27,10 @@ while [ $# -gt 0 ]; do
     esac
 done
 [ -n "$cast" ] || { echo "run_cast.sh: --cast is required" >&2; usage; }
-STACK_OUT="${STACK_OUT:-$TETHER_ROOT/out/runs/$(date +%Y%m%d-%H%M%S)}"
-mkdir -p "$STACK_OUT"
-STACK_OUT="$(cd "$STACK_OUT" && pwd)"
+stack_out_folder "$TETHER_ROOT/out/runs/$(date +%Y%m%d-%H%M%S)"
 
 STACK_MONITOR=1
-stack_prepare --cast "$cast" --start-delay "$start_delay" "${stack_args[@]}"
+stack_prepare --cast "$cast" --start-delay "$start_delay"
 echo "run_cast: cast $cast (${STACK_DURATION} s) starts in ${start_delay} s; output in $STACK_OUT"
 stack_trap_interrupt
 stack_start_nodes

@@ -13,24 +13,18 @@ source "$(dirname "$0")/lib/stack.sh"
 
 usage() { sed -n '2,8p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 
-STACK_NAMESPACE="" STACK_OUT=""
-stack_args=()
 while [ $# -gt 0 ]; do
+    stack_common_option "$@"
+    if [ "$STACK_SHIFT" -gt 0 ]; then shift "$STACK_SHIFT"; continue; fi
     case "$1" in
-        --params) stack_args+=(--params "${2:?--params needs a file}"); shift 2 ;;
-        --set) stack_args+=(--set "${2:?--set needs NODE.PARAM=VALUE}"); shift 2 ;;
-        --namespace) STACK_NAMESPACE="${2:?--namespace needs a name}"; shift 2 ;;
-        --out) STACK_OUT="${2:?--out needs a folder}"; shift 2 ;;
         -h|--help) usage ;;
         *) echo "start_buoy.sh: unknown argument $1" >&2; usage ;;
     esac
 done
-STACK_OUT="${STACK_OUT:-$TETHER_ROOT/out/buoys/${STACK_NAMESPACE:-default}}"
-mkdir -p "$STACK_OUT"
-STACK_OUT="$(cd "$STACK_OUT" && pwd)"
+stack_out_folder "$TETHER_ROOT/out/buoys/${STACK_NAMESPACE:-default}"
 
 STACK_BAG="$STACK_OUT/bag-$(date +%Y%m%d-%H%M%S)"   # every session recorded
-stack_prepare "${stack_args[@]}"
+stack_prepare
 stack_trap_interrupt
 stack_start_nodes
 ns_flag=""

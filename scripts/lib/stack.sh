@@ -4,9 +4,31 @@
 
 STACK_NODES=(sim_plant stepper_pfm depth_sensor dmc_controller trajectory_publisher)
 declare -A STACK_PIDS=()
+STACK_ARGS=() STACK_NAMESPACE="" STACK_OUT=""
+
+# stack_common_option ARGS...: take one of the options every stack script has (--params,
+# --set, --namespace, --out) from the front of ARGS; sets STACK_SHIFT to the words it took
+# (0 if the first is not one of them).
+stack_common_option() {
+    STACK_SHIFT=2
+    case "$1" in
+        --params) STACK_ARGS+=(--params "${2:?--params needs a file}") ;;
+        --set) STACK_ARGS+=(--set "${2:?--set needs NODE.PARAM=VALUE}") ;;
+        --namespace) STACK_NAMESPACE="${2:?--namespace needs a name}" ;;
+        --out) STACK_OUT="${2:?--out needs a folder}" ;;
+        *) STACK_SHIFT=0 ;;
+    esac
+}
+
+# stack_out_folder DEFAULT: make STACK_OUT (DEFAULT if unset) and turn it into an absolute path.
+stack_out_folder() {
+    STACK_OUT="${STACK_OUT:-$1}"
+    mkdir -p "$STACK_OUT"
+    STACK_OUT="$(cd "$STACK_OUT" && pwd)"
+}
 
 # stack_prepare ARGS...: check and write STACK_OUT/params.yaml (python -m tether_mpc.stack
-# arguments); sets STACK_DURATION (the cast's length, s) and STACK_BAG (default
+# arguments, after STACK_ARGS); sets STACK_DURATION (the cast's length, s) and STACK_BAG (default
 # STACK_OUT/bag). Exits 2 on bad input, before anything starts.
 stack_prepare() {
     mkdir -p "$STACK_OUT/logs"
@@ -16,7 +38,7 @@ stack_prepare() {
     STACK_BAG="${STACK_BAG:-$STACK_OUT/bag}"
     # Through the parameter file: a -p on the command line does not override a node's own
     # section of a --params-file.
-    STACK_DURATION="$("$TETHER_PY" -m tether_mpc.stack --out "$STACK_OUT" "$@" \
+    STACK_DURATION="$("$TETHER_PY" -m tether_mpc.stack --out "$STACK_OUT" "${STACK_ARGS[@]}" "$@" \
         --set "trajectory_publisher.wait_for_subscribers=$listeners" \
         --set "recorder.output=$STACK_BAG")" || exit 2
     STACK_ROS_ARGS=(--ros-args --params-file "$STACK_OUT/params.yaml")
