@@ -40,6 +40,7 @@ from std_msgs.msg import Float64MultiArray
 from std_msgs.msg import String
 
 from .common import COMMAND_QOS
+from .common import deep
 from .common import LATCHED_QOS
 from .common import now_seconds
 from .common import run_tool
@@ -65,7 +66,7 @@ class CastMonitorNode(Node):
         self.latest = {}
         for name, topic in SIGNALS.items():
             qos = COMMAND_QOS if name == 'setpoint' else SENSOR_QOS
-            self.create_subscription(Float64, topic, self._recorder(name), qos)
+            self.create_subscription(Float64, topic, self._recorder(name), deep(qos))
         self.create_subscription(String, 'cast_state', self.on_cast_state, LATCHED_QOS)
         self.create_subscription(String, 'controller_status', self.on_status, LATCHED_QOS)
         # Not read: listening tells trajectory_publisher (wait_for_subscribers) that the

@@ -57,6 +57,13 @@ COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
+
+def deep(qos, depth=200):
+    """Return ``qos`` with a deep queue, for listeners that must not drop samples when busy."""
+    return QoSProfile(history=qos.history, depth=max(qos.depth, depth),
+                      reliability=qos.reliability, durability=qos.durability)
+
+
 # Parameters every rclpy node declares by itself.
 _ROS_PARAMETERS = {'use_sim_time', 'start_type_description_service'}
 

@@ -25,6 +25,7 @@ the type the graph reports.
 import datetime
 import re
 
+from .common import deep
 from .common import now_seconds
 from .common import run
 from .common import SENSOR_QOS
@@ -81,7 +82,9 @@ class RecorderNode(SettingsNode):
                 continue
             self.bag.add_topic(topic, type_name)
             self.counts[topic] = 0
-            self.create_subscription(message_type, topic, self._writer(topic), qos, raw=True)
+            # A deep queue: a recorder busy writing must not lose best-effort samples.
+            self.create_subscription(message_type, topic, self._writer(topic), deep(qos),
+                                     raw=True)
             del self.pending[topic]
 
     def _writer(self, topic):
