@@ -36,6 +36,12 @@
     tare_at_start: false
     # Readings averaged for a surface tare [samples] (range 1 .. 10000)
     tare_samples: 20
+    # What the sensor board is asked to send: pt (compensated pressure and temperature) or raw (D1, D2 and the PROM, compensated here) (one of: pt, raw)
+    sensor_output: pt
+    # Serial device or pyserial URL of the board; empty: no board (topics only)
+    port: ''
+    # Serial speed [baud] (range 1200 .. 4e+06)
+    baudrate: 115200
 
 '/**/trajectory_publisher':
   ros__parameters:
@@ -99,6 +105,10 @@
     gear_ratio: 1.0
     # Cable paid out at start [m] (range 0 .. 11000)
     initial_cable_out: 0.0
+    # Serial device or pyserial URL of the board; empty: no board (topics only)
+    port: ''
+    # Serial speed [baud] (range 1200 .. 4e+06)
+    baudrate: 115200
 
 '/**/sim_plant':
   ros__parameters:

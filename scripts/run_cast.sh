@@ -3,8 +3,10 @@
 # plant), a monitor that scores the cast from what the nodes publish, then a clean stop.
 #
 #   scripts/run_cast.sh --cast CAST.yaml [--params P.yaml]... [--set NODE.PARAM=VALUE]...
-#                       [--namespace NS] [--out DIR] [--start-delay S] [--quiet]
+#                       [--namespace NS] [--out DIR] [--start-delay S] [--quiet] [--emulate]
 #
+# --emulate: the firmware emulator's stepper and sensor boards on pseudo-terminals instead of
+# sim_plant, so stepper_pfm and depth_sensor run through their serial code.
 # Output in DIR (default out/runs/<time>): params.yaml and cast.yaml (exactly what ran),
 # bag/ (every topic, rosbag2 MCAP), logs/<node>.log, samples.csv and summary.json.
 # Ctrl-C stops the motor first, then the rest.
@@ -12,7 +14,7 @@ set -euo pipefail
 source "$(dirname "$0")/lib/env.sh"
 source "$(dirname "$0")/lib/stack.sh"
 
-usage() { sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 
 cast="" start_delay="2.0" quiet=()
 while [ $# -gt 0 ]; do
@@ -22,6 +24,7 @@ while [ $# -gt 0 ]; do
         --cast) cast="${2:?--cast needs a file}"; shift 2 ;;
         --start-delay) start_delay="${2:?--start-delay needs seconds}"; shift 2 ;;
         --quiet) quiet=(--quiet); shift ;;
+        --emulate) STACK_EMULATE=1; shift ;;
         -h|--help) usage ;;
         *) echo "run_cast.sh: unknown argument $1" >&2; usage ;;
     esac

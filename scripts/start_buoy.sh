@@ -2,7 +2,7 @@
 # Start one buoy's stack (simulated plant) for manual use, until Ctrl-C.
 #
 #   scripts/start_buoy.sh [--namespace NS] [--params P.yaml]... [--set NODE.PARAM=VALUE]...
-#                         [--out DIR]
+#                         [--out DIR] [--emulate]
 #
 # Then, from another shell: scripts/send.sh [--namespace NS] --depth 2.0 (or --cast FILE).
 # Logs go to DIR/logs (default out/buoys/<namespace>), the recording to DIR/bag-<time>.
@@ -17,6 +17,7 @@ while [ $# -gt 0 ]; do
     stack_common_option "$@"
     if [ "$STACK_SHIFT" -gt 0 ]; then shift "$STACK_SHIFT"; continue; fi
     case "$1" in
+        --emulate) STACK_EMULATE=1; shift ;;
         -h|--help) usage ;;
         *) echo "start_buoy.sh: unknown argument $1" >&2; usage ;;
     esac

@@ -342,3 +342,24 @@ def test_an_open_loop_run_identifies_the_simulated_winch(tmp_path):
     assert float(values['    model_gain']) == pytest.approx(1.0e-4, rel=0.03)
     assert float(values['    model_lag']) == pytest.approx(0.3, abs=0.06)
     assert float(values['    noise_std']) == pytest.approx(0.005, rel=0.3)
+
+
+def test_a_cast_through_the_emulated_boards_tracks_as_with_sim_plant(tmp_path):
+    """stepper_pfm and depth_sensor on their serial path (raw D1/D2 + PROM), boards emulated."""
+    out = tmp_path / 'run'
+    result = run_cast_script('--emulate', '--cast', str(CONFIG / 'casts' / 'tank.yaml'),
+                             '--params', str(CONFIG / 'tank.yaml'), '--set',
+                             'depth_sensor.sensor_output=raw', '--out', str(out),
+                             '--start-delay', '1.0')
+    assert result.returncode == 0, result.stdout + result.stderr
+    online = json.loads((out / 'summary.json').read_text())
+    offline = simulate(load_cast(CONFIG / 'casts' / 'tank.yaml'),
+                       collect_parameters([CONFIG / 'tank.yaml'])).summary
+    assert online['mse_m2'] == pytest.approx(offline['mse_m2'], rel=0.25)
+    assert online['samples'] == pytest.approx(offline['samples'], abs=3)
+    logs = {name: (out / 'logs' / f'{name}.log').read_text()
+            for name in ('stepper_pfm', 'depth_sensor')}
+    assert 'stepper board connected' in logs['stepper_pfm']
+    assert 'sensor board connected' in logs['depth_sensor'] and '(raw readings)' in \
+        logs['depth_sensor']
+    assert 'WARN' not in logs['depth_sensor']

@@ -39,6 +39,7 @@ from .core.supervision import PlayerSettings
 from .core.supervision import PublisherSettings
 from .core.supervision import RecorderSettings
 from .core.supervision import SensorCheckSettings
+from .core.supervision import SerialSettings
 from .core.supervision import StepperSettings
 from .core.trajectory import CastPlanError
 from .core.trajectory import TrajectorySettings
@@ -65,10 +66,10 @@ def _load_yaml_text(text):
 # The settings classes each node declares as parameters, in declaration order. The winch limits
 # are shared (the /** section); sim_plant's DepthSettings describe the simulated water.
 NODE_SETTINGS = {
-    'depth_sensor': (DepthSettings, SensorCheckSettings),
+    'depth_sensor': (DepthSettings, SensorCheckSettings, SerialSettings),
     'trajectory_publisher': (TrajectorySettings, PublisherSettings, WinchLimits),
     'dmc_controller': (DmcSettings, ControllerSupervision, WinchLimits),
-    'stepper_pfm': (StepperSettings, WinchLimits),
+    'stepper_pfm': (StepperSettings, SerialSettings, WinchLimits),
     'sim_plant': (PlantSettings, PlantNodeSettings, DepthSettings, WinchLimits),
     'recorder': (RecorderSettings,),
     'player': (PlayerSettings,),

@@ -38,9 +38,17 @@ stack_prepare() {
     STACK_BAG="${STACK_BAG:-$STACK_OUT/bag}"
     # Through the parameter file: a -p on the command line does not override a node's own
     # section of a --params-file.
+    local boards=()
+    if [ "${STACK_EMULATE:-0}" = 1 ]; then
+        # The firmware emulator's boards replace sim_plant; the nodes use the serial path.
+        mkdir -p "$STACK_OUT/dev"
+        boards=(--set "stepper_pfm.port=$STACK_OUT/dev/stepper"
+                --set "depth_sensor.port=$STACK_OUT/dev/sensor")
+        STACK_NODES=("${STACK_NODES[@]/sim_plant/}")
+    fi
     STACK_DURATION="$("$TETHER_PY" -m tether_mpc.stack --out "$STACK_OUT" "${STACK_ARGS[@]}" "$@" \
         --set "trajectory_publisher.wait_for_subscribers=$listeners" \
-        --set "recorder.output=$STACK_BAG")" || exit 2
+        --set "recorder.output=$STACK_BAG" "${boards[@]}")" || exit 2
     STACK_ROS_ARGS=(--ros-args --params-file "$STACK_OUT/params.yaml")
     if [ -n "${STACK_NAMESPACE:-}" ]; then
         STACK_ROS_ARGS+=(-r "__ns:=/${STACK_NAMESPACE#/}")
@@ -68,8 +76,15 @@ stack_start_nodes() {
         stack_start recorder "${STACK_ROS_ARGS[@]}"
         sleep 0.5  # the recorder's subscriptions exist before the first message is sent
     fi
+    if [ "${STACK_EMULATE:-0}" = 1 ]; then
+        setsid "$TETHER_PY" -m tether_mpc.emulator --params "$STACK_OUT/params.yaml" \
+            --stepper "$STACK_OUT/dev/stepper" --sensor "$STACK_OUT/dev/sensor" \
+            >"$STACK_OUT/logs/emulator.log" 2>&1 &
+        STACK_PIDS[emulator]=$!
+        echo "started the board emulator (pid $!): $STACK_OUT/dev/stepper, $STACK_OUT/dev/sensor"
+    fi
     for name in "${STACK_NODES[@]}"; do
-        stack_start "$name" "${STACK_ROS_ARGS[@]}"
+        [ -n "$name" ] && stack_start "$name" "${STACK_ROS_ARGS[@]}"
     done
 }
 
@@ -123,6 +138,7 @@ stack_trap_interrupt() {
 stack_running() {
     local name
     for name in "${STACK_NODES[@]}"; do
+        [ -n "$name" ] || continue
         if ! kill -0 "${STACK_PIDS[$name]}" 2>/dev/null; then
             STACK_DEAD="$name"
             return 1
@@ -134,6 +150,7 @@ stack_running() {
 stack_report_failures() {
     local name failed=0
     for name in "${STACK_NODES[@]}"; do
+        [ -n "$name" ] || continue
         if grep -q "FATAL\|Traceback" "$STACK_OUT/logs/$name.log" 2>/dev/null; then
             echo "$name failed: see $STACK_OUT/logs/$name.log" >&2
             sed -n '1,20p' "$STACK_OUT/logs/$name.log" >&2

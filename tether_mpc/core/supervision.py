@@ -54,11 +54,23 @@ class SensorCheckSettings(Settings):
         'at start)')
     tare_samples: int = setting(20, 'samples', 'Readings averaged for a surface tare', low=1,
                                 high=10000, runtime=True)
+    sensor_output: str = setting(
+        'pt', '', 'What the sensor board is asked to send: pt (compensated pressure and '
+        'temperature) or raw (D1, D2 and the PROM, compensated here)', choices=('pt', 'raw'))
 
     def check(self):
         if self.min_pressure >= self.max_pressure:
             raise SettingsError(f'min_pressure ({self.min_pressure} Pa) must be below '
                                 f'max_pressure ({self.max_pressure} Pa)')
+
+
+@dataclass(frozen=True)
+class SerialSettings(Settings):
+    """The serial port of a node's board (docs/serial_protocol.md)."""
+
+    port: str = setting('', '', 'Serial device or pyserial URL of the board; empty: no board '
+                        '(topics only)')
+    baudrate: int = setting(115200, 'baud', 'Serial speed', low=1200, high=4000000)
 
 
 @dataclass(frozen=True)

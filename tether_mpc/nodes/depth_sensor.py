@@ -20,6 +20,10 @@ m, positive down) for each reading it accepts, and nothing for the others: a NaN
 outside the sensor's range or a jump faster than the payload can move is refused with a
 throttled warning. ``tare`` (std_msgs/Empty) takes the next ``tare_samples`` readings as the
 surface; so does the start when ``tare_at_start`` is set (no depth is published until then).
+With ``port`` set it reads the MS5837 sensor board over the serial protocol instead (compensated
+``PT`` readings, or ``RAW`` D1/D2 compensated here with the board's CRC-checked PROM), publishes
+what it reads on ``pressure`` too (for recordings), and reopens a lost or silent port with a
+backoff; bad lines, a bad PROM and impossible readings are refused with a warning.
 """
 
 from rclpy.parameter import Parameter
@@ -33,12 +37,18 @@ from .common import run
 from .common import SENSOR_QOS
 from .common import SettingsNode
 from .common import ThrottledWarnings
+from ..core.ms5837 import check_prom
+from ..core.ms5837 import compensate
 from ..core.ms5837 import DepthConverter
 from ..core.ms5837 import DepthSettings
 from ..core.ms5837 import SensorError
+from ..core.protocol import numbers
+from ..core.protocol import ProtocolError
 from ..core.supervision import PressureCheck
 from ..core.supervision import SensorCheckSettings
+from ..core.supervision import SerialSettings
 from ..core.supervision import Watchdog
+from ..serial_link import SerialLink
 
 WARN_EVERY = 2.0  # s between repeats of one kind of warning
 
@@ -59,7 +69,16 @@ class DepthSensorNode(SettingsNode):
         self.refused = 0
         self.warnings = ThrottledWarnings(self, WARN_EVERY)
         self.depth_pub = self.create_publisher(Float64, 'depth', SENSOR_QOS)
-        self.create_subscription(FluidPressure, 'pressure', self.on_pressure, SENSOR_QOS)
+        serial = self.settings[SerialSettings]
+        self.link = None
+        self.prom = None
+        if serial.port:
+            self.link = SerialLink(serial.port, serial.baudrate, on_connect=self._on_connect,
+                                   silence_timeout=check.sensor_timeout)
+            self.pressure_pub = self.create_publisher(FluidPressure, 'pressure', SENSOR_QOS)
+            self.create_timer(0.01, self.serve_board)
+        else:
+            self.create_subscription(FluidPressure, 'pressure', self.on_pressure, SENSOR_QOS)
         self.create_subscription(Empty, 'tare', self.on_tare, COMMAND_QOS)
         self.create_timer(0.1, self.watch_silence)
         self.started = now_seconds(self)
@@ -82,9 +101,55 @@ class DepthSensorNode(SettingsNode):
                                f'{self.settings[SensorCheckSettings].tare_samples} readings')
         self._tare_readings = []
 
+    def _on_connect(self, link):
+        output = self.settings[SensorCheckSettings].sensor_output
+        link.send('MODE', output.upper())
+        self.prom = None
+        if output == 'raw':
+            link.send('PROM?')
+        self.check.reset()
+        self.get_logger().info(f'sensor board connected on {link.url} ({output} readings)')
+
+    def serve_board(self):
+        messages, faults = self.link.poll()
+        for kind, text in faults:
+            self.warnings.warn(kind, f'sensor board: {text}')
+        for message in messages:
+            try:
+                pressure = self._board_pressure(message)
+            except (ProtocolError, SensorError) as error:
+                self.warnings.warn('board', f'sensor board: {error}')
+                continue
+            if pressure is not None:
+                stamped = FluidPressure(fluid_pressure=pressure)
+                stamped.header.stamp = self.get_clock().now().to_msg()
+                self.pressure_pub.publish(stamped)
+                self.take_pressure(now_seconds(self), pressure)
+
+    def _board_pressure(self, message):
+        """Return the pressure (Pa) a board message carries, or None; raise on a bad one."""
+        if message.verb == 'PT':
+            return numbers(message, 2)[0]
+        if message.verb == 'RAW':
+            if self.prom is None:
+                self.link.send('PROM?')
+                raise SensorError('raw reading before a valid PROM: asked for it again')
+            d1, d2 = numbers(message, 2, int)
+            return compensate(d1, d2, self.prom)[0]
+        if message.verb == 'PROM':
+            prom = numbers(message, len(message.fields), int)
+            check_prom(prom)
+            self.prom = prom
+            return None
+        if message.verb == 'ERR':
+            raise SensorError(f'the board refused a line: {",".join(message.fields)}')
+        raise ProtocolError(f'unexpected {message.verb} from the sensor board')
+
     def on_pressure(self, message):
-        now = now_seconds(self)
-        pressure = message.fluid_pressure
+        self.take_pressure(now_seconds(self), message.fluid_pressure)
+
+    def take_pressure(self, now, pressure):
+        """Check one reading; publish its depth if it is taken."""
         refusal = self.check.check(now, pressure)
         if refusal is not None:
             self.refused += 1
@@ -114,6 +179,10 @@ class DepthSensorNode(SettingsNode):
         self.set_parameters([Parameter('surface_pressure', Parameter.Type.DOUBLE, surface)])
         self.get_logger().info(f'tared: surface pressure {surface:.1f} Pa')
         return False
+
+    def stop_safely(self):
+        if self.link is not None:
+            self.link.close()
 
     def watch_silence(self):
         now = now_seconds(self)

@@ -20,7 +20,11 @@ pulse rate through the drum geometry (or ``depth_per_pulse``), keeps it within
 ``max_pulse_rate`` and ``max_pulse_accel``, and publishes the applied ``winch/pulse_rate``
 (std_msgs/Float64, Hz, positive paying out) and ``winch/cable_out`` (std_msgs/Float64, m). When
 commands stop for ``command_timeout`` it ramps the motor down to a stop at ``max_pulse_accel``;
-on shutdown it stops at once. Without hardware it only publishes (the simulated plant listens).
+on shutdown it stops at once. With ``port`` set it drives the stepper board over the serial
+protocol (``RATE`` on every change, at least every 0.2 s so the board's own watchdog stays
+fed; ``STOP`` on every (re)connection and on shutdown); a lost or silent board is retried
+with a backoff while the rate is held at zero. Without a port it only publishes (the
+simulated plant listens).
 """
 
 import math
@@ -33,11 +37,14 @@ from .common import now_seconds
 from .common import run
 from .common import SENSOR_QOS
 from .common import SettingsNode
+from .common import ThrottledWarnings
 from ..core.settings import WinchLimits
 from ..core.stepper import PulseLimiter
 from ..core.stepper import speed_to_pulse_rate
+from ..core.supervision import SerialSettings
 from ..core.supervision import StepperSettings
 from ..core.supervision import Watchdog
+from ..serial_link import SerialLink
 
 WATCH_PERIOD = 0.05    # s: how often the watchdog looks, and the ramp-down step
 HEARTBEAT = 0.2        # s: the applied rate is republished at least this often
@@ -65,6 +72,11 @@ class StepperPfmNode(SettingsNode):
         self.last_publish = -math.inf
         self.stopped_by_watchdog = False
         self.target = 0.0  # Hz, last commanded
+        self.warnings = ThrottledWarnings(self)
+        self.board_state = None  # (rate Hz, steps, flag) last reported by the board
+        serial = self.settings[SerialSettings]
+        self.link = (SerialLink(serial.port, serial.baudrate, on_connect=self._on_connect)
+                     if serial.port else None)
         self.rate_pub = self.create_publisher(Float64, 'winch/pulse_rate', SENSOR_QOS)
         self.cable_pub = self.create_publisher(Float64, 'winch/cable_out', SENSOR_QOS)
         self.create_subscription(Twist, 'winch/cmd_vel', self.on_cmd_vel, COMMAND_QOS)
@@ -99,13 +111,39 @@ class StepperPfmNode(SettingsNode):
         self.last_update = now
         self._publish(now)
 
+    def _on_connect(self, link):
+        # Whatever the motor was doing before the link broke, it starts again from a stop.
+        link.send('STOP')
+        self.limiter.stop()
+        self.get_logger().info(f'stepper board connected on {link.url}: motor stopped')
+
+    def _serve_board(self):
+        messages, faults = self.link.poll()
+        for kind, text in faults:
+            self.warnings.warn(kind, f'stepper board: {text}')
+        for message in messages:
+            if message.verb == 'STATE' and len(message.fields) == 3:
+                self.board_state = message.fields
+                if message.fields[2] == 'WDOG':
+                    self.warnings.warn('wdog', 'stepper board stopped the motor itself (its '
+                                               'watchdog): commands were not reaching it')
+            elif message.verb == 'ERR':
+                self.warnings.warn('err', f'stepper board refused a line: '
+                                          f'{",".join(message.fields)}')
+        if not self.link.connected:
+            self.limiter.stop()  # no board: nothing moves, and nothing is claimed to
+
     def _publish(self, now):
+        if self.link is not None and not self.link.send('RATE', float(self.limiter.rate)):
+            self.limiter.stop()
         self.rate_pub.publish(Float64(data=self.limiter.rate))
         self.cable_pub.publish(Float64(data=self.cable_out))
         self.last_publish = now
 
     def watch(self):
         now = now_seconds(self)
+        if self.link is not None:
+            self._serve_board()
         if self.watchdog.expired(now) and self.limiter.rate != 0.0:
             if not self.stopped_by_watchdog:
                 age = self.watchdog.age(now)
@@ -126,6 +164,9 @@ class StepperPfmNode(SettingsNode):
         self.target = 0.0
         self.last_update = now
         self._publish(now)
+        if self.link is not None:
+            self.link.send('STOP')
+            self.link.close()
         self.get_logger().info('motor stopped')
 
 

@@ -1,0 +1,137 @@
+# Copyright 2026 The tether_mpc authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The serial line protocol between the nodes and the two boards (version 1, ``TM1``).
+
+Every line is ASCII: ``TM1,<seq>,<VERB>[,<field>...]*<XX>`` and a newline, where ``<seq>`` is
+a counter (0..65535) the sender increments, and ``<XX>`` is the XOR of every byte before the
+``*``, as two upper-case hex digits (NMEA style). A line longer than :data:`MAX_LINE` bytes, a
+bad checksum, another version or a field that does not parse is refused with
+:class:`ProtocolError`, whose message says which. See ``docs/serial_protocol.md``.
+"""
+
+from dataclasses import dataclass
+
+VERSION = 'TM1'
+MAX_LINE = 120  # bytes, newline excluded
+
+
+class ProtocolError(ValueError):
+    """A line that is not a valid protocol line; the message says what is wrong."""
+
+
+@dataclass(frozen=True)
+class Message:
+    """One decoded line."""
+
+    seq: int
+    verb: str
+    fields: tuple
+
+
+def checksum(body):
+    """Return the XOR of the bytes of ``body`` (str or bytes)."""
+    data = body.encode('ascii') if isinstance(body, str) else body
+    value = 0
+    for byte in data:
+        value ^= byte
+    return value
+
+
+def _text(value):
+    return f'{value:.6g}' if isinstance(value, float) else str(value)
+
+
+def encode(seq, verb, *fields):
+    """Return the line (bytes, newline included) for a message."""
+    body = ','.join([VERSION, str(int(seq) % 65536), verb] + [_text(f) for f in fields])
+    line = f'{body}*{checksum(body):02X}\n'.encode('ascii')
+    if len(line) - 1 > MAX_LINE:
+        raise ProtocolError(f'line too long ({len(line) - 1} bytes, at most {MAX_LINE})')
+    return line
+
+
+def decode(line):
+    """
+    Decode one line (with or without its newline).
+
+    Raises
+    ------
+    ProtocolError
+        Not ASCII, too long, no checksum, bad checksum, another version, bad sequence.
+
+    """
+    data = line.rstrip(b'\r\n') if isinstance(line, bytes) else line.rstrip('\r\n').encode()
+    if len(data) > MAX_LINE:
+        raise ProtocolError(f'line too long ({len(data)} bytes)')
+    try:
+        text = data.decode('ascii')
+    except UnicodeDecodeError:
+        raise ProtocolError('garbled line (not ASCII)') from None
+    body, star, given = text.rpartition('*')
+    if not star or len(given) != 2:
+        raise ProtocolError(f'truncated or garbled line (no checksum): {text[:40]!r}')
+    try:
+        expected = int(given, 16)
+    except ValueError:
+        raise ProtocolError(f'garbled checksum {given!r}') from None
+    if checksum(body) != expected:
+        raise ProtocolError(f'bad checksum {given} (computed {checksum(body):02X})')
+    parts = body.split(',')
+    if parts[0] != VERSION:
+        raise ProtocolError(f'protocol version {parts[0]!r}, this side speaks {VERSION}')
+    if len(parts) < 3 or not parts[1].isdigit() or not parts[2]:
+        raise ProtocolError(f'malformed line {body[:40]!r}: expected TM1,<seq>,<VERB>,...')
+    return Message(int(parts[1]), parts[2], tuple(parts[3:]))
+
+
+def numbers(message, count, kind=float):
+    """Return ``count`` fields of ``message`` as ``kind``; raise ProtocolError otherwise."""
+    if len(message.fields) != count:
+        raise ProtocolError(f'{message.verb} needs {count} field(s), got {len(message.fields)}')
+    try:
+        return [kind(field) for field in message.fields]
+    except ValueError:
+        raise ProtocolError(f'{message.verb}: field(s) {",".join(message.fields)} do not '
+                            'parse') from None
+
+
+class LineSplitter:
+    """Cuts a byte stream into lines; an overlong run without newline is dropped and reported."""
+
+    def __init__(self):
+        self._buffer = b''
+        self.dropped = 0
+
+    def feed(self, data):
+        """Add received bytes; return the complete lines (without newlines)."""
+        self._buffer += data
+        *lines, self._buffer = self._buffer.split(b'\n')
+        if len(self._buffer) > 2 * MAX_LINE:
+            self._buffer = b''
+            self.dropped += 1
+        return [line for line in lines if line.strip()]
+
+
+class Sequence:
+    """The sender's line counter."""
+
+    def __init__(self):
+        self.value = 0
+
+    def advance(self):
+        """Return the next sequence number."""
+        self.value = (self.value + 1) % 65536
+        return self.value
