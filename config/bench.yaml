@@ -4,8 +4,6 @@
   ros__parameters:
     depth_per_pulse: 0.5e-3
     max_pulse_rate: 1500.0
-'/**/trajectory_publisher':
-  ros__parameters:
     max_depth: 10.0
 '/**/sim_plant':
   ros__parameters:

@@ -5,8 +5,6 @@
   ros__parameters:
     depth_per_pulse: 1.0e-4
     max_pulse_rate: 1500.0
-'/**/trajectory_publisher':
-  ros__parameters:
     max_depth: 1.3
 '/**/sim_plant':
   ros__parameters:

@@ -11,6 +11,10 @@
     max_pulse_accel: 6000.0
     # Nominal payload travel per step pulse (paper Eq. 15: 0.5e-3, Eq. 16: 0.1e-3); converts speed commands to pulse rates [m/pulse] (range 1e-07 .. 0.1)
     depth_per_pulse: 0.0005
+    # Deepest the payload may go (cable length, site depth) [m] (range 0 .. 11000)
+    max_depth: 10.0
+    # Shallowest depth the winch may reel the payload in to [m] (range -1 .. 100)
+    surface_margin: 0.0
 
 '/**/depth_sensor':
   ros__parameters:
@@ -45,8 +49,6 @@
 
 '/**/trajectory_publisher':
   ros__parameters:
-    # Deepest setpoint allowed (cable length, site depth) [m] (range 0 .. 11000)
-    max_depth: 10.0
     # Fraction of the motor speed and acceleration a planned move may use; the rest is left to the controller for disturbances (range 0.05 .. 1)
     speed_fraction: 0.8
     # Period of the setpoint and preview messages (use the control period) [s] (range 0.001 .. 1)
@@ -86,7 +88,7 @@
     disturbance_accel: 0.05
     # An innovation larger than this many noise_std is taken whole as a sudden displacement instead of being filtered; 0 turns it off (dmc mode) [noise std] (range 0 .. 100)
     jump_sigmas: 4.0
-    # Depth older than this is stale: command zero speed until it returns [s] (range 0.01 .. 60)
+    # No depth for this long stops the motor until depth returns [s] (range 0.01 .. 60)
     depth_timeout: 0.25
     # A setpoint preview older than this is stale: command zero speed until a new one comes [s] (range 0.01 .. 60)
     setpoint_timeout: 0.5
@@ -105,6 +107,18 @@
     gear_ratio: 1.0
     # Cable paid out at start [m] (range 0 .. 11000)
     initial_cable_out: 0.0
+    # No depth for this long stops the motor until depth returns [s] (range 0.01 .. 60)
+    depth_timeout: 0.5
+    # Window over which depth must follow the pulses sent [s] (range 0.1 .. 60)
+    stall_time: 2.0
+    # Expected travel in the window above which a stall can be judged [m] (range 0.001 .. 100)
+    stall_travel: 0.1
+    # Depth moving less than this share of the expected travel is a stall or slack (range 0 .. 1)
+    stall_fraction: 0.3
+    # Distance from the target that counts as not yet arrived [m] (range 0.001 .. 100)
+    overrun_tolerance: 0.2
+    # Not arrived this long after the planned end of a move stops the motor [s] (range 0.1 .. 3600)
+    overrun_time: 10.0
     # Serial device or pyserial URL of the board; empty: no board (topics only)
     port: ''
     # Serial speed [baud] (range 1200 .. 4e+06)

@@ -31,7 +31,7 @@ from tether_mpc.sim import simulate
 
 LIMITS = WinchLimits(max_pulse_rate=1500.0, max_pulse_accel=6000.0, depth_per_pulse=1e-4)
 TANK = ['/**.depth_per_pulse=1.0e-4', 'sim_plant.gain=1.0e-4',
-        'trajectory_publisher.max_depth=1.3']
+        '/**.max_depth=1.3']
 
 
 def test_paper_mode_is_unweighted_least_squares_clipped():

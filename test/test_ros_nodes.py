@@ -363,3 +363,28 @@ def test_a_cast_through_the_emulated_boards_tracks_as_with_sim_plant(tmp_path):
     assert 'sensor board connected' in logs['depth_sensor'] and '(raw readings)' in \
         logs['depth_sensor']
     assert 'WARN' not in logs['depth_sensor']
+
+
+def test_the_operator_stop_overrides_the_controller_until_released(stacks, tmp_path):
+    from std_msgs.msg import Bool
+    stack, probe = _stack_with_probe(stacks, tmp_path, '/stop_test')
+    rates = probe.record(Float64, 'winch/pulse_rate', SENSOR_QOS)
+    safety = probe.record(String, 'winch/safety', LATCHED_QOS, lambda m: json.loads(m.data))
+    command = probe.publisher(Float64, 'depth_command', COMMAND_QOS)
+    stop = probe.publisher(Bool, 'winch/stop', COMMAND_QOS)
+    assert probe.wait_for_subscriber(command) and probe.wait_for_subscriber(stop)
+    assert probe.spin_until(lambda: rates, 10.0)
+    probe.spin_for(0.5)
+    command.publish(Float64(data=5.0))
+    assert probe.spin_until(lambda: last(rates, 0.0) > 500.0, 10.0)
+    stopped_at = time.monotonic()
+    stop.publish(Bool(data=True))
+    assert probe.spin_until(lambda: last(rates) == 0.0, 1.0)
+    assert time.monotonic() - stopped_at < 0.2  # at once, no ramp
+    probe.spin_for(1.0)  # the controller keeps asking; nothing moves
+    assert {v for t, v in rates if t > stopped_at + 0.2} == {0.0}
+    assert last(safety) == {'state': 'operator stop', 'latched': True}
+    stop.publish(Bool(data=False))
+    assert probe.spin_until(lambda: last(rates, 0.0) > 100.0, 5.0)
+    assert last(safety) == {'state': 'ok', 'latched': False}
+    assert 'operator stop: motor stopped' in stack.log('stepper_pfm')

@@ -20,6 +20,7 @@ import math
 import numpy as np
 import pytest
 
+from tether_mpc.core.settings import DepthEnvelope
 from tether_mpc.core.settings import WinchLimits
 from tether_mpc.core.trajectory import CastPlanError
 from tether_mpc.core.trajectory import cubic_coefficients
@@ -73,8 +74,9 @@ def test_preview_is_the_next_setpoints():
 
 
 def test_auto_move_time_respects_speed_and_acceleration_limits():
-    settings = TrajectorySettings(max_depth=20.0, speed_fraction=0.5)
-    trajectory = Trajectory({'segments': [{'depth': 10.0}]}, LIMITS, settings)
+    settings = TrajectorySettings(speed_fraction=0.5)
+    trajectory = Trajectory({'segments': [{'depth': 10.0}]}, LIMITS, settings,
+                            envelope=DepthEnvelope(max_depth=20.0))
     v, a = 0.5 * 0.75, 0.5 * 3.0  # half of 1500 Hz and 6000 Hz/s at 0.5 mm per pulse
     tf = trajectory.segments[0].move_time
     assert tf == pytest.approx(max(1.5 * 10.0 / v, math.sqrt(6.0 * 10.0 / a)))

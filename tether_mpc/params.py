@@ -31,6 +31,8 @@ import yaml
 from .core.dmc import DmcSettings
 from .core.ms5837 import DepthSettings
 from .core.plant import PlantSettings
+from .core.safety import SafetySettings
+from .core.settings import DepthEnvelope
 from .core.settings import SettingsError
 from .core.settings import WinchLimits
 from .core.supervision import ControllerSupervision
@@ -67,14 +69,15 @@ def _load_yaml_text(text):
 # are shared (the /** section); sim_plant's DepthSettings describe the simulated water.
 NODE_SETTINGS = {
     'depth_sensor': (DepthSettings, SensorCheckSettings, SerialSettings),
-    'trajectory_publisher': (TrajectorySettings, PublisherSettings, WinchLimits),
+    'trajectory_publisher': (TrajectorySettings, PublisherSettings, DepthEnvelope, WinchLimits),
     'dmc_controller': (DmcSettings, ControllerSupervision, WinchLimits),
-    'stepper_pfm': (StepperSettings, SerialSettings, WinchLimits),
+    'stepper_pfm': (StepperSettings, SafetySettings, SerialSettings, DepthEnvelope,
+                    WinchLimits),
     'sim_plant': (PlantSettings, PlantNodeSettings, DepthSettings, WinchLimits),
     'recorder': (RecorderSettings,),
     'player': (PlayerSettings,),
 }
-SHARED_SETTINGS = (WinchLimits,)
+SHARED_SETTINGS = (WinchLimits, DepthEnvelope)
 
 
 def config_dir():

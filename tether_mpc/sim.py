@@ -43,7 +43,6 @@ from .core.stepper import PulseLimiter
 from .core.supervision import PlantNodeSettings
 from .core.trajectory import CastPlanError
 from .core.trajectory import Trajectory
-from .core.trajectory import TrajectorySettings
 from .params import check_nodes
 from .params import collect_parameters
 from .params import load_cast
@@ -111,8 +110,7 @@ def simulate(plan, parameters=None, controller=None, seed=None, duration=None, m
             f'sim_plant.sample_period ({sample_period:g} s) differs from '
             f'dmc_controller.control_period ({period:g} s): the offline simulator reads the '
             'sensor once per control period, so set them equal')
-    trajectory = Trajectory(plan, trajectory_cfg[WinchLimits],
-                            trajectory_cfg[TrajectorySettings])
+    trajectory = Trajectory.from_settings(plan, trajectory_cfg)
     plant = WinchPlant(plant_settings, plant_cfg[WinchLimits], period)
     stepper = PulseLimiter(stepper_limits)
     estimator, dmc_controller = dmc.build(settings, controller_cfg[WinchLimits],

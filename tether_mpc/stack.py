@@ -40,10 +40,8 @@ import sys
 import time
 
 from .core.settings import SettingsError
-from .core.settings import WinchLimits
 from .core.trajectory import CastPlanError
 from .core.trajectory import Trajectory
-from .core.trajectory import TrajectorySettings
 from .params import check_nodes
 from .params import collect_parameters
 from .params import config_dir
@@ -83,9 +81,8 @@ def prepare(out, cast=None, params=(), overrides=(), start_delay=None):
     for node in NODE_SETTINGS:
         node_settings(merged, node)
     if cast:
-        planner = node_settings(merged, 'trajectory_publisher')
-        duration = Trajectory(load_cast(cast), planner[WinchLimits],
-                              planner[TrajectorySettings]).duration
+        duration = Trajectory.from_settings(
+            load_cast(cast), node_settings(merged, 'trajectory_publisher')).duration
     with open(os.path.join(out, 'params.yaml'), 'w', encoding='utf-8') as stream:
         stream.write('# Parameters of this run: the defaults, the --params files, the --set '
                      'values.\n')

@@ -116,16 +116,17 @@ stack_stop() {
     done
 }
 
-# The motor first, then everything else, the recorder last (it records the stop).
+# The motor first, then the other nodes, then the recorder (it records the stop) and the
+# emulated boards (hardware outlives the nodes that talk to it).
 stack_stop_all() {
     local name others=()
     trap - INT TERM
     stack_stop stepper_pfm
     for name in "${!STACK_PIDS[@]}"; do
-        [ "$name" = recorder ] || others+=("$name")
+        case "$name" in recorder|emulator) ;; *) others+=("$name") ;; esac
     done
     [ "${#others[@]}" = 0 ] || stack_stop "${others[@]}"
-    stack_stop recorder
+    stack_stop recorder emulator
     echo "all nodes stopped"
 }
 

@@ -222,3 +222,25 @@ class WinchLimits(Settings):
     def max_accel(self):
         """Largest payload acceleration the motor can give, m/s^2."""
         return self.max_pulse_accel * self.depth_per_pulse
+
+
+@dataclass(frozen=True)
+class DepthEnvelope(Settings):
+    """
+    The depths the payload may be taken to, shared by the planner and the safety layer.
+
+    The trajectory publisher refuses setpoints outside 0 .. ``max_depth``; the stepper's safety
+    layer refuses to reel in above ``surface_margin`` or pay out below ``max_depth``.
+    """
+
+    max_depth: float = setting(
+        10.0, 'm', 'Deepest the payload may go (cable length, site depth)', low=0.0,
+        high=11000.0)
+    surface_margin: float = setting(
+        0.0, 'm', 'Shallowest depth the winch may reel the payload in to', low=-1.0,
+        high=100.0)
+
+    def check(self):
+        if self.surface_margin >= self.max_depth:
+            raise SettingsError(f'surface_margin ({self.surface_margin} m) must be above '
+                                f'max_depth ({self.max_depth} m)')

@@ -26,10 +26,12 @@ import math
 
 import numpy as np
 
+from .settings import DepthEnvelope
 from .settings import finite_number
 from .settings import setting
 from .settings import Settings
 from .settings import SettingsError
+from .settings import WinchLimits
 
 WAITING = 'waiting'
 MOVING = 'moving'
@@ -46,10 +48,8 @@ class CastPlanError(ValueError):
 
 @dataclass(frozen=True)
 class TrajectorySettings(Settings):
-    """Limits a planned move must respect."""
+    """How hard a planned move may use the motor."""
 
-    max_depth: float = setting(
-        10.0, 'm', 'Deepest setpoint allowed (cable length, site depth)', low=0.0, high=11000.0)
     speed_fraction: float = setting(
         0.8, '', 'Fraction of the motor speed and acceleration a planned move may use; '
         'the rest is left to the controller for disturbances', low=0.05, high=1.0, runtime=True)
@@ -185,9 +185,11 @@ class Trajectory:
     limits : WinchLimits
         Motor limits, from which the speed and acceleration of auto-timed moves follow.
     settings : TrajectorySettings, optional
-        Maximum depth and the fraction of the motor limits a move may use.
+        The fraction of the motor limits a move may use.
     start_time : float, optional
         Time the plan starts, s.
+    envelope : DepthEnvelope, optional
+        The depth range setpoints must stay in (0 .. ``max_depth``).
 
     Raises
     ------
@@ -196,8 +198,9 @@ class Trajectory:
 
     """
 
-    def __init__(self, plan, limits, settings=None, start_time=0.0):
+    def __init__(self, plan, limits, settings=None, start_time=0.0, envelope=None):
         self.settings = settings or TrajectorySettings()
+        self.envelope = envelope or DepthEnvelope()
         self.limits = limits
         self.start_time = float(start_time)
         self.segments = tuple(self._resolve(plan))
@@ -206,6 +209,12 @@ class Trajectory:
         self._to = np.array([s.depth for s in self.segments])
         self._move_times = np.array([s.move_time for s in self.segments])
         self._coefficients = np.array([s.coefficients for s in self.segments])
+
+    @classmethod
+    def from_settings(cls, plan, settings, start_time=0.0):
+        """Make the trajectory from a node's settings ``{class: instance}`` (limits, envelope)."""
+        return cls(plan, settings[WinchLimits], settings[TrajectorySettings], start_time,
+                   settings[DepthEnvelope])
 
     @property
     def max_speed(self):
@@ -219,7 +228,7 @@ class Trajectory:
 
     def _resolve(self, plan):
         _check_mapping('cast plan', plan, PLAN_KEYS)
-        max_depth = self.settings.max_depth
+        max_depth = self.envelope.max_depth
         depth = _number('cast plan', 'start_depth', plan.get('start_depth', 0.0))
         _check_depth('cast plan', 'start_depth', depth, max_depth)
         speed = _number('cast plan', 'start_speed', plan.get('start_speed', 0.0))

@@ -254,11 +254,21 @@ class SettingsNode(Node):
         """Leave the hardware safe before the node goes away (the stepper stops the motor)."""
 
 
+_stop_requested = []
+
+
 def _interrupt(signum, frame):
-    # One clean stop: a second signal during shutdown must not cut it short.
+    # Only noted here: the stop is raised from a timer callback, between callbacks, so that
+    # no callback (a bag write, a serial line) is cut in the middle. One clean stop: a second
+    # signal during shutdown must not cut it short.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    raise KeyboardInterrupt
+    _stop_requested.append(signum)
+
+
+def _check_stop():
+    if _stop_requested:
+        raise KeyboardInterrupt
 
 
 def run(node_class, args=None):
@@ -266,8 +276,8 @@ def run(node_class, args=None):
     Run one node until Ctrl-C or SIGTERM; return the exit status.
 
     rclpy's own signal handlers would shut the context down before the node could command a
-    stop, so ours raise KeyboardInterrupt in the spin instead; the node then calls
-    :meth:`SettingsNode.stop_safely` while it can still publish.
+    stop, so ours only note the signal and a timer raises KeyboardInterrupt in the spin; the
+    node then calls :meth:`SettingsNode.stop_safely` while it can still publish.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _interrupt)
@@ -277,8 +287,8 @@ def run(node_class, args=None):
     try:
         node = node_class()
         # A signal's Python handler runs only when the executor's wait returns: this timer
-        # bounds that wait, so Ctrl-C acts within 0.2 s even on a node with nothing to do.
-        node.create_timer(0.2, lambda: None)
+        # bounds that wait and raises the stop, so Ctrl-C acts within 0.2 s on any node.
+        node.create_timer(0.2, _check_stop)
         rclpy.spin(node)
     except StartupError as error:
         rclpy.logging.get_logger(node_class.NAME).fatal(str(error))

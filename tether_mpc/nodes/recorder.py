@@ -19,7 +19,11 @@ Subscribes to each chosen topic as serialized messages and writes them with thei
 time. The bag is made readable on disk every ``flush_period`` (a SIGKILL loses at most that
 much) and closed properly on Ctrl-C or SIGTERM; ``ros2 bag info`` / ``ros2 bag play`` read it.
 Topics that are not of the stack (``topics`` may name any) are recorded once they appear, with
-the type the graph reports.
+the type the graph reports. The setpoint preview is joined last, once ``depth`` and
+``winch/pulse_rate`` (which every stack publishes) and every other sensor stream with a known
+publisher have been heard (or after 10 s): a trajectory publisher that waits for its
+preview's listeners before a cast (``wait_for_subscribers``) then starts it only when the
+recording is complete.
 """
 
 import datetime
@@ -59,8 +63,15 @@ class RecorderNode(SettingsNode):
         wanted = split_names(settings.topics) or list(STACK_TOPICS)
         self.pending = {self.resolve_topic_name(name): name for name in wanted}
         self.counts = {}
+        self.streams = []  # sensor topics, to be heard before the preview is joined
+        self.last_joined = {t: n for t, n in self.pending.items()
+                            if n == 'depth_setpoint_preview'}
+        for topic in self.last_joined:
+            del self.pending[topic]
+        self.started = now_seconds(self)
         self.subscribe_known()
         self.create_timer(settings.flush_period, self.flush)
+        self._join_timer = self.create_timer(0.1, self.join_last) if self.last_joined else None
         self.get_logger().info(f'recording {len(wanted)} topic(s) into {output} '
                                f'({settings.storage})')
 
@@ -82,10 +93,23 @@ class RecorderNode(SettingsNode):
                 continue
             self.bag.add_topic(topic, type_name)
             self.counts[topic] = 0
+            if qos is SENSOR_QOS:
+                self.streams.append(topic)
             # A deep queue: a recorder busy writing must not lose best-effort samples.
             self.create_subscription(message_type, topic, self._writer(topic), deep(qos),
                                      raw=True)
             del self.pending[topic]
+
+    def join_last(self):
+        """Join the preview once every published sensor stream has been heard."""
+        always = {self.resolve_topic_name(name) for name in ('depth', 'winch/pulse_rate')}
+        waiting = [t for t in self.streams if self.counts[t] == 0
+                   and (t in always or self.count_publishers(t))]
+        if waiting and now_seconds(self) - self.started < 10.0:
+            return
+        self.pending.update(self.last_joined)
+        self.subscribe_known()
+        self._join_timer.cancel()
 
     def _writer(self, topic):
         def write(data):

@@ -25,19 +25,34 @@ protocol (``RATE`` on every change, at least every 0.2 s so the board's own watc
 fed; ``STOP`` on every (re)connection and on shutdown); a lost or silent board is retried
 with a backoff while the rate is held at zero. Without a port it only publishes (the
 simulated plant listens).
+
+The safety layer (:class:`~tether_mpc.core.safety.SafetyGuard`) has the last word on every rate:
+``winch/stop`` (std_msgs/Bool: true stops and latches, false releases) overrides everything;
+a stall or slack and a move that overran its plan also latch until released; no fresh
+``depth`` holds the motor until it returns; and the depth envelope (``surface_margin``,
+``max_depth``) refuses motion out of it. ``winch/safety`` (std_msgs/String, JSON, latched) says
+what holds the motor.
 """
 
+import json
 import math
 
 from geometry_msgs.msg import Twist
+from std_msgs.msg import Bool
 from std_msgs.msg import Float64
+from std_msgs.msg import String
 
 from .common import COMMAND_QOS
+from .common import LATCHED_QOS
 from .common import now_seconds
 from .common import run
 from .common import SENSOR_QOS
 from .common import SettingsNode
 from .common import ThrottledWarnings
+from ..core.safety import LATCHED
+from ..core.safety import SafetyGuard
+from ..core.safety import SafetySettings
+from ..core.settings import DepthEnvelope
 from ..core.settings import WinchLimits
 from ..core.stepper import PulseLimiter
 from ..core.stepper import speed_to_pulse_rate
@@ -77,6 +92,13 @@ class StepperPfmNode(SettingsNode):
         serial = self.settings[SerialSettings]
         self.link = (SerialLink(serial.port, serial.baudrate, on_connect=self._on_connect)
                      if serial.port else None)
+        self.guard = SafetyGuard(self.settings[SafetySettings], self.settings[DepthEnvelope],
+                                 limits.depth_per_pulse)
+        self.hold = None  # what the safety layer holds the motor for, or None
+        self.safety_pub = self.create_publisher(String, 'winch/safety', LATCHED_QOS)
+        self.create_subscription(Float64, 'depth', self.on_depth, SENSOR_QOS)
+        self.create_subscription(String, 'cast_state', self.on_cast_state, LATCHED_QOS)
+        self.create_subscription(Bool, 'winch/stop', self.on_stop, COMMAND_QOS)
         self.rate_pub = self.create_publisher(Float64, 'winch/pulse_rate', SENSOR_QOS)
         self.cable_pub = self.create_publisher(Float64, 'winch/cable_out', SENSOR_QOS)
         self.create_subscription(Twist, 'winch/cmd_vel', self.on_cmd_vel, COMMAND_QOS)
@@ -89,6 +111,31 @@ class StepperPfmNode(SettingsNode):
     def apply_settings(self, changed):
         if StepperSettings in changed:
             self.watchdog.timeout = changed[StepperSettings].command_timeout
+        if SafetySettings in changed:
+            self.guard.settings = changed[SafetySettings]
+
+    def on_depth(self, message):
+        if math.isfinite(message.data):
+            self.guard.depth(now_seconds(self), message.data)
+
+    def on_cast_state(self, message):
+        try:
+            state = json.loads(message.data)
+        except ValueError:
+            return
+        if state.get('state') in ('moving', 'holding'):
+            self.guard.plan(state['target_depth'], state['hold_start'])
+        elif state.get('state') == 'waiting':
+            self.guard.plan(None, None)
+
+    def on_stop(self, message):
+        self.guard.operator_stop(bool(message.data))
+        if message.data:
+            self.get_logger().warning('operator stop: motor stopped until released '
+                                      '(winch/stop false)')
+        else:
+            self.get_logger().info('operator stop released')
+        self._update(now_seconds(self), self.target)
 
     def on_cmd_vel(self, message):
         now = now_seconds(self)
@@ -107,9 +154,28 @@ class StepperPfmNode(SettingsNode):
     def _update(self, now, target_rate):
         elapsed = max(now - self.last_update, 0.0)
         self.cable_out += self.limiter.rate * self.cable_per_pulse * elapsed  # rate held since
-        self.limiter.step(target_rate, min(elapsed, MAX_STEP))
+        self.guard.applied(self.limiter.rate, elapsed)
+        allowed, hold = self.guard.limit(now, target_rate)
+        self._report_hold(hold)
+        if hold is not None and (hold in LATCHED or allowed == 0.0):
+            self.limiter.stop()  # the safety layer stops at once; it does not ramp
+        else:
+            self.limiter.step(allowed, min(elapsed, MAX_STEP))
         self.last_update = now
         self._publish(now)
+
+    def _report_hold(self, hold):
+        if hold == self.hold:
+            return
+        if hold is None:
+            self.get_logger().info(f'safety: motor free again (was: {self.hold})')
+        else:
+            self.get_logger().warning(f'safety: motor held: {hold}'
+                                      + (' (latched: release with winch/stop false)'
+                                         if hold in LATCHED else ''))
+        self.hold = hold
+        self.safety_pub.publish(String(data=json.dumps(
+            {'state': hold or 'ok', 'latched': hold in LATCHED})))
 
     def _on_connect(self, link):
         # Whatever the motor was doing before the link broke, it starts again from a stop.

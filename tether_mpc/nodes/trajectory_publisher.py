@@ -40,12 +40,11 @@ from .common import run
 from .common import SENSOR_QOS
 from .common import SettingsNode
 from .common import StartupError
-from ..core.settings import WinchLimits
+from ..core.settings import DepthEnvelope
 from ..core.supervision import PublisherSettings
 from ..core.trajectory import CastPlanError
 from ..core.trajectory import move_plan
 from ..core.trajectory import Trajectory
-from ..core.trajectory import TrajectorySettings
 from ..core.trajectory import WAITING
 from ..params import load_cast
 from ..params import parse_cast
@@ -89,13 +88,12 @@ class TrajectoryPublisherNode(SettingsNode):
         self._publish_state(now_seconds(self))
         self.get_logger().info(
             f'setpoints every {publisher.publish_period:g} s, depth range 0 .. '
-            f'{self.settings[TrajectorySettings].max_depth:g} m'
+            f'{self.settings[DepthEnvelope].max_depth:g} m'
             + (f'; cast {publisher.cast_file} in {publisher.start_delay:g} s'
                if publisher.cast_file else '; waiting for depth_command or cast_plan'))
 
     def _trajectory_for(self, plan, start_time=0.0):
-        return Trajectory(plan, self.settings[WinchLimits], self.settings[TrajectorySettings],
-                          start_time)
+        return Trajectory.from_settings(plan, self.settings, start_time)
 
     def _listen_to_depth(self, listen):
         """Hear the depth only while idle: a running plan is its own starting point."""
@@ -116,7 +114,7 @@ class TrajectoryPublisherNode(SettingsNode):
             return self.trajectory.setpoint(now), self.trajectory.speed(now)
         if self.measured_depth is None or not math.isfinite(self.measured_depth):
             return None
-        top = self.settings[TrajectorySettings].max_depth
+        top = self.settings[DepthEnvelope].max_depth
         return min(max(self.measured_depth, 0.0), top), 0.0
 
     def begin(self, plan, source, command=None, now=None):
@@ -163,7 +161,7 @@ class TrajectoryPublisherNode(SettingsNode):
 
     def on_depth_command(self, message):
         target = message.data
-        top = self.settings[TrajectorySettings].max_depth
+        top = self.settings[DepthEnvelope].max_depth
         if not (math.isfinite(target) and 0.0 <= target <= top):
             why = f'outside 0 .. {top:g} m' if math.isfinite(target) else 'not a number'
             self.get_logger().warning(f'depth_command {target!r} m refused: {why}; nothing '
