@@ -180,6 +180,14 @@ class SettingsNode(Node):
                 raise StartupError(f'{self.get_name()}: {error}') from None
         self._refuse_unknown_overrides()
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.warnings = ThrottledWarnings(self)
+
+    def poll_board(self, link, board):
+        """Serve a serial link; warn of its faults; return the messages it brought."""
+        messages, faults = link.poll()
+        for kind, text in faults:
+            self.warnings.warn(kind, f'{board}: {text}')
+        return messages
 
     # rclpy gives every publisher and subscription two QoS-event handlers by default; at 50 Hz
     # they cost a third of a node's CPU. All of this package's endpoints use the QoS above;

@@ -36,7 +36,6 @@ from .common import now_seconds
 from .common import run
 from .common import SENSOR_QOS
 from .common import SettingsNode
-from .common import ThrottledWarnings
 from ..core.ms5837 import check_prom
 from ..core.ms5837 import compensate
 from ..core.ms5837 import DepthConverter
@@ -49,8 +48,6 @@ from ..core.supervision import SensorCheckSettings
 from ..core.supervision import SerialSettings
 from ..core.supervision import Watchdog
 from ..serial_link import SerialLink
-
-WARN_EVERY = 2.0  # s between repeats of one kind of warning
 
 
 class DepthSensorNode(SettingsNode):
@@ -67,7 +64,6 @@ class DepthSensorNode(SettingsNode):
         self._tare_readings = [] if check.tare_at_start else None
         self._publishing = not check.tare_at_start  # not before the start tare is done
         self.refused = 0
-        self.warnings = ThrottledWarnings(self, WARN_EVERY)
         self.depth_pub = self.create_publisher(Float64, 'depth', SENSOR_QOS)
         serial = self.settings[SerialSettings]
         self.link = None
@@ -111,10 +107,7 @@ class DepthSensorNode(SettingsNode):
         self.get_logger().info(f'sensor board connected on {link.url} ({output} readings)')
 
     def serve_board(self):
-        messages, faults = self.link.poll()
-        for kind, text in faults:
-            self.warnings.warn(kind, f'sensor board: {text}')
-        for message in messages:
+        for message in self.poll_board(self.link, 'sensor board'):
             try:
                 pressure = self._board_pressure(message)
             except (ProtocolError, SensorError) as error:

@@ -48,7 +48,6 @@ from .common import now_seconds
 from .common import run
 from .common import SENSOR_QOS
 from .common import SettingsNode
-from .common import ThrottledWarnings
 from ..core.safety import LATCHED
 from ..core.safety import SafetyGuard
 from ..core.safety import SafetySettings
@@ -87,7 +86,6 @@ class StepperPfmNode(SettingsNode):
         self.last_publish = -math.inf
         self.stopped_by_watchdog = False
         self.target = 0.0  # Hz, last commanded
-        self.warnings = ThrottledWarnings(self)
         self.board_state = None  # (rate Hz, steps, flag) last reported by the board
         serial = self.settings[SerialSettings]
         self.link = (SerialLink(serial.port, serial.baudrate, on_connect=self._on_connect)
@@ -184,10 +182,7 @@ class StepperPfmNode(SettingsNode):
         self.get_logger().info(f'stepper board connected on {link.url}: motor stopped')
 
     def _serve_board(self):
-        messages, faults = self.link.poll()
-        for kind, text in faults:
-            self.warnings.warn(kind, f'stepper board: {text}')
-        for message in messages:
+        for message in self.poll_board(self.link, 'stepper board'):
             if message.verb == 'STATE' and len(message.fields) == 3:
                 self.board_state = message.fields
                 if message.fields[2] == 'WDOG':
