@@ -386,5 +386,5 @@ def test_the_operator_stop_overrides_the_controller_until_released(stacks, tmp_p
     assert last(safety) == {'state': 'operator stop', 'latched': True}
     stop.publish(Bool(data=False))
     assert probe.spin_until(lambda: last(rates, 0.0) > 100.0, 5.0)
-    assert last(safety) == {'state': 'ok', 'latched': False}
+    assert probe.spin_until(lambda: last(safety) == {'state': 'ok', 'latched': False}, 2.0)
     assert 'operator stop: motor stopped' in stack.log('stepper_pfm')
