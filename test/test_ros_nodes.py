@@ -388,3 +388,37 @@ def test_the_operator_stop_overrides_the_controller_until_released(stacks, tmp_p
     assert probe.spin_until(lambda: last(rates, 0.0) > 100.0, 5.0)
     assert probe.spin_until(lambda: last(safety) == {'state': 'ok', 'latched': False}, 2.0)
     assert 'operator stop: motor stopped' in stack.log('stepper_pfm')
+
+
+def test_a_board_unplugged_mid_cast_and_a_payload_held_fast_are_caught(tmp_path):
+    """Through the emulated boards: the port goes and returns; then the payload sticks."""
+    out = tmp_path / 'run'
+    plan = tmp_path / 'cast.yaml'
+    plan.write_text('{start_depth: 0.0, segments: [{depth: 5.0, move_time: 12.0, '
+                    'hold_time: 4.0}]}')
+    script = subprocess.Popen(
+        ['bash', str(ROOT / 'scripts' / 'run_cast.sh'), '--quiet', '--emulate', '--cast',
+         str(plan), '--params', str(CONFIG / 'bench.yaml'), '--out', str(out),
+         '--start-delay', '0.5'],
+        env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    planner_log = out / 'logs' / 'trajectory_publisher.log'
+    deadline = time.monotonic() + 40.0
+    while time.monotonic() < deadline and 'plan 1' not in (
+            planner_log.read_text() if planner_log.exists() else ''):
+        time.sleep(0.1)
+    emulator = subprocess.run(['pgrep', '-f', f'tether_mpc.emulator.*{out}'],
+                              capture_output=True, text=True).stdout.split()
+    assert len(emulator) == 1
+    time.sleep(2.0)
+    subprocess.run(['kill', '-USR1', emulator[0]], check=True)  # unplug for 1.5 s
+    time.sleep(3.5)
+    subprocess.run(['kill', '-USR2', emulator[0]], check=True)  # the payload sticks
+    output, _ = script.communicate(timeout=60)
+    assert script.returncode == 0, output
+    stepper = (out / 'logs' / 'stepper_pfm.log').read_text()
+    assert 'stepper board:' in stepper and ('lost' in stepper or 'cannot open' in stepper)
+    assert stepper.count('stepper board connected') >= 2  # and stopped on reconnecting
+    assert 'safety: motor held: stall or slack (latched' in stepper
+    samples = np.genfromtxt(out / 'samples.csv', delimiter=',', names=True)
+    # Latched: nothing moves for the rest of the run.
+    assert np.all(samples['pulse_rate_hz'][samples['time_s'] > 12.0] == 0.0)

@@ -26,6 +26,9 @@ port:=PATH`` run through their real serial code. Behind them is the core plant w
 ``sim_plant`` parameters: pulse rates from the stepper board drive it, the sensor board reports
 its depth as pressure (compensated, or raw D1/D2 with the PROM). Like real firmware the stepper
 board stops the motor when the host has sent nothing valid for 0.5 s.
+
+Faults for tests: SIGUSR1 unplugs the stepper board's port for 1.5 s; SIGUSR2 catches the
+payload fast (the drum turns, the depth stays) or frees it again.
 """
 
 import argparse
@@ -228,10 +231,25 @@ class Emulator:
         measured = self.plant.step(self.stepper.advance(self.period))
         self.sensor.emit(self.water.pressure(measured))
 
-    def run(self, stop):
-        """Step on time until ``stop()`` is true."""
+    def run(self, stop, faults=()):
+        """Step on time until ``stop()`` is true, injecting the ``faults`` that arrive."""
         next_at = time.monotonic()
+        replug_at = None
         while not stop():
+            while faults:
+                fault = faults.pop(0)
+                if fault == 'unplug' and self.stepper.present:
+                    self.stepper.vanish()
+                    replug_at = time.monotonic() + 1.5
+                    print('fault: stepper board unplugged for 1.5 s', flush=True)
+                elif fault == 'hold':
+                    self.plant.held = not self.plant.held
+                    print(f'fault: payload {"held fast" if self.plant.held else "free"}',
+                          flush=True)
+            if replug_at is not None and time.monotonic() >= replug_at:
+                self.stepper.connect()
+                replug_at = None
+                print('fault: stepper board plugged back in', flush=True)
             self.stepper.poll()
             self.sensor.poll()
             if time.monotonic() >= next_at:
@@ -264,9 +282,12 @@ def main(argv=None):
     stopping = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stopping.append(True))
+    faults = []
+    signal.signal(signal.SIGUSR1, lambda *_: faults.append('unplug'))
+    signal.signal(signal.SIGUSR2, lambda *_: faults.append('hold'))
     print(f'stepper board on {args.stepper}, sensor board on {args.sensor}', flush=True)
     try:
-        emulator.run(lambda: bool(stopping))
+        emulator.run(lambda: bool(stopping), faults)
     finally:
         emulator.close()
     return 0

@@ -98,6 +98,7 @@ class WinchPlant:
         self.cable_out = settings.initial_depth / self._cos
         self._speed_rate = 0.0  # pulse rate the payout actually follows, after the lag, Hz
         self.pulses = 0.0
+        self.held = False  # the payload caught fast: the drum turns, the payload stays
         self.measured_depth = self.measure()
 
     @property
@@ -139,7 +140,8 @@ class WinchPlant:
             self._speed_rate = rate
         self.pulses += abs(rate) * dt
         # The drum cannot reel in past the surface stop.
-        self.cable_out = max(0.0, self.cable_out + self.settings.gain * travel)
+        if not self.held:
+            self.cable_out = max(0.0, self.cable_out + self.settings.gain * travel)
         self.time += dt
         self.measured_depth = self.measure()
         return self.measured_depth
