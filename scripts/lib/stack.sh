@@ -120,6 +120,8 @@ stack_stop() {
 # emulated boards (hardware outlives the nodes that talk to it).
 stack_stop_all() {
     local name others=()
+    # Nothing may cut the stop short: not a failing echo (a reader gone), not errexit.
+    set +e
     trap - INT TERM
     stack_stop stepper_pfm
     for name in "${!STACK_PIDS[@]}"; do
@@ -132,6 +134,7 @@ stack_stop_all() {
 
 # stack_trap_interrupt: on Ctrl-C or SIGTERM, stop everything (motor first) and exit 130.
 stack_trap_interrupt() {
+    trap '' PIPE  # a closed output (the caller died) must not kill us before the stop
     trap 'echo "interrupted: stopping the motor first" >&2; stack_stop_all; exit 130' INT TERM
 }
 
