@@ -64,6 +64,19 @@ def stacks():
             item.close()
 
 
+def start_cast_script(out, *args, timeout=40.0):
+    """Start scripts/run_cast.sh into ``out``; return it once the cast has begun."""
+    script = subprocess.Popen(
+        ['bash', str(ROOT / 'scripts' / 'run_cast.sh'), '--quiet', '--out', str(out), *args],
+        env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    planner_log = out / 'logs' / 'trajectory_publisher.log'
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and 'plan 1' not in (
+            planner_log.read_text() if planner_log.exists() else ''):
+        time.sleep(0.1)
+    return script
+
+
 def run_cast_script(*args, timeout=120):
     return subprocess.run(['bash', str(ROOT / 'scripts' / 'run_cast.sh'), '--quiet', *args],
                           env=ros_env(), capture_output=True, text=True, timeout=timeout)
@@ -310,15 +323,8 @@ def test_depth_sensor_publishes_only_plausible_readings_and_tares_on_request(sta
 
 def test_ctrl_c_during_a_cast_stops_the_motor_first_and_leaves_no_process(tmp_path):
     out = tmp_path / 'run'
-    script = subprocess.Popen(
-        ['bash', str(ROOT / 'scripts' / 'run_cast.sh'), '--quiet', '--cast',
-         str(CONFIG / 'casts' / 'deep.yaml'), '--out', str(out), '--start-delay', '0.5'],
-        env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    planner_log = out / 'logs' / 'trajectory_publisher.log'
-    deadline = time.monotonic() + 30.0
-    while time.monotonic() < deadline and 'plan 1' not in (
-            planner_log.read_text() if planner_log.exists() else ''):
-        time.sleep(0.1)
+    script = start_cast_script(out, '--cast', str(CONFIG / 'casts' / 'deep.yaml'),
+                               '--start-delay', '0.5')
     time.sleep(1.0)  # mid-descent
     script.send_signal(signal.SIGINT)
     output, _ = script.communicate(timeout=30)
@@ -396,16 +402,8 @@ def test_a_board_unplugged_mid_cast_and_a_payload_held_fast_are_caught(tmp_path)
     plan = tmp_path / 'cast.yaml'
     plan.write_text('{start_depth: 0.0, segments: [{depth: 5.0, move_time: 12.0, '
                     'hold_time: 4.0}]}')
-    script = subprocess.Popen(
-        ['bash', str(ROOT / 'scripts' / 'run_cast.sh'), '--quiet', '--emulate', '--cast',
-         str(plan), '--params', str(CONFIG / 'bench.yaml'), '--out', str(out),
-         '--start-delay', '0.5'],
-        env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    planner_log = out / 'logs' / 'trajectory_publisher.log'
-    deadline = time.monotonic() + 40.0
-    while time.monotonic() < deadline and 'plan 1' not in (
-            planner_log.read_text() if planner_log.exists() else ''):
-        time.sleep(0.1)
+    script = start_cast_script(out, '--emulate', '--cast', str(plan), '--params',
+                               str(CONFIG / 'bench.yaml'), '--start-delay', '0.5')
     emulator = subprocess.run(['pgrep', '-f', f'tether_mpc.emulator.*{out}'],
                               capture_output=True, text=True).stdout.split()
     assert len(emulator) == 1
