@@ -191,7 +191,6 @@ def load_open_loop(path, namespace=None):
         raise ValueError(f'{bag}: no depth topic recorded')
     prefix = depths[0][:-len('depth')]
     records = {'depth': [(t, m.data) for t, m in messages[depths[0]]],
-               'setpoint': [(t, m.data) for t, m in messages[depths[0]]],
                'pulse_rate': [(t, m.data) for t, m in messages.get(prefix + 'winch/pulse_rate',
                                                                    [])]}
     if not records['pulse_rate']:

@@ -63,7 +63,6 @@ class DepthSensorNode(SettingsNode):
         self.silence = Watchdog(check.sensor_timeout)
         self._tare_readings = [] if check.tare_at_start else None
         self._publishing = not check.tare_at_start  # not before the start tare is done
-        self.refused = 0
         self.depth_pub = self.create_publisher(Float64, 'depth', SENSOR_QOS)
         serial = self.settings[SerialSettings]
         self.link = None
@@ -145,7 +144,6 @@ class DepthSensorNode(SettingsNode):
         """Check one reading; publish its depth if it is taken."""
         refusal = self.check.check(now, pressure)
         if refusal is not None:
-            self.refused += 1
             self.warnings.warn(refusal[0], f'reading refused: {refusal[1]}')
             return
         self.silence.feed(now)

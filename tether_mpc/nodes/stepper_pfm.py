@@ -86,7 +86,6 @@ class StepperPfmNode(SettingsNode):
         self.last_publish = -math.inf
         self.stopped_by_watchdog = False
         self.target = 0.0  # Hz, last commanded
-        self.board_state = None  # (rate Hz, steps, flag) last reported by the board
         serial = self.settings[SerialSettings]
         self.link = (SerialLink(serial.port, serial.baudrate, on_connect=self._on_connect)
                      if serial.port else None)
@@ -183,11 +182,9 @@ class StepperPfmNode(SettingsNode):
 
     def _serve_board(self):
         for message in self.poll_board(self.link, 'stepper board'):
-            if message.verb == 'STATE' and len(message.fields) == 3:
-                self.board_state = message.fields
-                if message.fields[2] == 'WDOG':
-                    self.warnings.warn('wdog', 'stepper board stopped the motor itself (its '
-                                               'watchdog): commands were not reaching it')
+            if message.verb == 'STATE' and message.fields[-1:] == ('WDOG',):
+                self.warnings.warn('wdog', 'stepper board stopped the motor itself (its '
+                                           'watchdog): commands were not reaching it')
             elif message.verb == 'ERR':
                 self.warnings.warn('err', f'stepper board refused a line: '
                                           f'{",".join(message.fields)}')
