@@ -59,9 +59,9 @@
     preview_period: 0.25
     # Cast plan YAML to run at start; empty: wait for commands
     cast_file: ''
-    # Wait this long before playing (subscribers connect) [s] (range 0 .. 60)
+    # Wait this long before running cast_file, counted from when wait_for_subscribers listen [s] (range 0 .. 3600)
     start_delay: 2.0
-    # Before start_delay, wait until every played topic has this many subscribers (range 0 .. 100)
+    # Subscribers of depth_setpoint_preview (the controller, a recorder) to wait for before counting start_delay (range 0 .. 100)
     wait_for_subscribers: 1
 
 '/**/dmc_controller':
@@ -82,13 +82,13 @@
     error_weight: 1.0
     # Weight on squared changes of commanded speed (move suppression, dmc mode) [s^2/m^2] (range 0 .. 1e+09)
     move_weight: 0.005
-    # White noise on the measured depth [m] (range 0 .. 1)
+    # Expected depth measurement noise (sets the estimator gains, dmc mode) [m] (range 1e-06 .. 1)
     noise_std: 0.005
     # How fast unmodelled payload speed may change: currents, gain error (sets the estimator gains, dmc mode) [m/s^2] (range 1e-06 .. 100)
     disturbance_accel: 0.05
     # An innovation larger than this many noise_std is taken whole as a sudden displacement instead of being filtered; 0 turns it off (dmc mode) [noise std] (range 0 .. 100)
     jump_sigmas: 4.0
-    # No depth for this long stops the motor until depth returns [s] (range 0.01 .. 60)
+    # Depth older than this is stale: command zero speed until it returns [s] (range 0.01 .. 60)
     depth_timeout: 0.25
     # A setpoint preview older than this is stale: command zero speed until a new one comes [s] (range 0.01 .. 60)
     setpoint_timeout: 0.5
@@ -161,7 +161,7 @@
     output: ''
     # Bag storage (one of: mcap, sqlite3)
     storage: mcap
-    # Topics to play (as recorded, absolute), separated by spaces or commas; empty: all
+    # Topics to record, separated by spaces or commas, relative to the namespace; empty: every topic of the stack
     topics: ''
     # How often the bag is made readable on disk: a killed recorder loses at most this much [s] (range 0.05 .. 60)
     flush_period: 1.0

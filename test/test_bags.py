@@ -79,7 +79,7 @@ def _open_loop(gain, lag, noise, profile, period=0.05, seed=3):
     settings = PlantSettings(gain=gain, lag=lag, noise_std=noise, seed=seed)
     plant = WinchPlant(settings, WinchLimits(max_pulse_accel=1.0e6), period)
     rates = np.concatenate([np.full(int(round(seconds / period)), rate)
-                            for rate, seconds in profile])
+                            for rate, seconds in [(0.0, 1.0)] + profile])  # at rest first
     depth = [plant.measured_depth]
     for rate in rates:
         depth.append(plant.step(rate))
@@ -106,11 +106,26 @@ def test_identify_recovers_a_known_plant_within_its_stated_uncertainty(lag):
 
 def test_identify_warns_when_the_data_cannot_support_a_fit():
     time, depth, rate = _open_loop(1.0e-4, 0.0, 0.05, [(50, 3.0)])
-    result = identify(time, depth, rate)
+    result = identify(time, depth, rate)  # one slow start and stop in a lot of noise
     assert any('gain is not well determined' in w for w in result.warnings)
+    assert any('lag is not well determined' in w for w in result.warnings)
+    result = identify(time[:-1], depth[:-1], rate[:-1])  # the start alone
     assert any('lag cannot be told apart' in w for w in result.warnings)
     with pytest.raises(ValueError, match='at least 20'):
         identify(time[:10], depth[:10], rate[:10])
+
+
+def test_a_record_that_starts_in_motion_is_fitted_from_its_first_rest():
+    # A recorder that joined late: the first 1.5 s at 600 Hz missing, the lag state unknown.
+    time, depth, rate = _open_loop(1.0e-4, 0.3, 0.005, PROFILE)
+    late = time >= 2.5
+    result = identify(time[late], depth[late], rate[late])
+    assert result.gain == pytest.approx(1.0e-4, rel=0.02)
+    assert result.lag == pytest.approx(0.3, abs=0.05)
+    assert result.warnings == ['the record starts with the motor running: its first 1.45 s '
+                               'are left out']
+    with pytest.raises(ValueError, match='never stops'):
+        identify(time[30:50], depth[30:50], rate[30:50])
 
 
 def test_lagged_travel_is_the_integral_of_a_first_order_lag():

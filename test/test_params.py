@@ -118,3 +118,16 @@ def test_the_readme_parameter_table_is_what_the_code_declares():
     table = readme.split('<!-- parameters -->\n')[1].split('<!-- /parameters -->')[0]
     assert table == parameters_markdown(), (
         'regenerate the README table: python -m tether_mpc.params --markdown')
+
+
+def test_each_table_row_describes_that_nodes_own_parameter():
+    # Two nodes may use one name for different things (noise_std: the plant's noise, the
+    # controller's expected noise); each row must carry its own node's meaning.
+    from tether_mpc.params import parameters_markdown
+    rows = {tuple(cell.strip(' `') for cell in line.split('|')[1:3]): line
+            for line in parameters_markdown().splitlines()[2:]}
+    for node, classes in NODE_SETTINGS.items():
+        for cls in classes:
+            for name, (_, spec) in cls.specs().items():
+                key = (node, name) if (node, name) in rows else (WILDCARD, name)
+                assert rows[key].rstrip(' |').endswith(spec.description), (node, name)

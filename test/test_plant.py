@@ -69,6 +69,22 @@ def test_lag_delays_the_payout():
     assert slow.cable_out < fast.cable_out
 
 
+def test_a_longer_step_travels_as_far_as_the_periods_it_spans():
+    # The node steps by the time that really passed when its timer runs late.
+    fast_motor = LIMITS.replaced(max_pulse_accel=1e6)
+    regular = WinchPlant(quiet(lag=0.3), fast_motor, 0.05)
+    late = WinchPlant(quiet(lag=0.3), fast_motor, 0.05)
+    for _ in range(20):
+        regular.step(1000.0)
+    for _ in range(10):
+        late.step(1000.0, 0.1)
+    assert late.time == pytest.approx(regular.time)
+    assert late.cable_out == pytest.approx(regular.cable_out, rel=1e-9)  # the lag is exact
+    for bad in (0.0, -0.1, math.nan):
+        with pytest.raises(ValueError, match='dt must be'):
+            late.step(1000.0, bad)
+
+
 def test_displacement_pulls_up_then_releases():
     settings = quiet(initial_depth=1.0, displacement_times=(0.2,), displacement_offsets=(0.05,),
                      displacement_durations=(0.3,))

@@ -25,8 +25,10 @@ grid (then refined) ``K`` and the start depth are a linear least-squares fit; th
 the smallest residual wins. Uncertainties (1 sigma) come from the residual noise: for ``K``
 the least-squares standard error, for ``tau`` the curvature of the residual. It warns when the
 data cannot support a fit (too short, too little travel for the noise, no rate changes for
-the lag) and writes a parameter file for ``dmc_controller`` (``model_gain``, ``model_lag``,
-``noise_std``). The paper did this with MATLAB's System Identification Toolbox.
+the lag). A record that starts with the motor running (its lag state unknown) is fitted from
+the end of its first rest, with a warning. It writes a parameter file for ``dmc_controller``
+(``model_gain``, ``model_lag``, ``noise_std``). The paper did this with MATLAB's System
+Identification Toolbox.
 """
 
 import argparse
@@ -130,6 +132,18 @@ def identify(time, depth, pulse_rate):
     if not (time.shape == depth.shape == rate.shape) or time.ndim != 1:
         raise ValueError('time, depth and pulse_rate must be 1-D and of one length')
     warnings = []
+    moving = rate != 0.0
+    if moving[0]:
+        # The lag starts from rest in the model: a record that starts in motion (a recorder
+        # that joined late) is fitted from the end of its first rest, the lag most settled.
+        rest = np.flatnonzero(~moving)
+        if rest.size == 0:
+            raise ValueError('the motor never stops in the record: it cannot be fitted from rest')
+        # The last sample of the first run at rest:
+        first = rest[0] + int(np.argmax(np.append(moving[rest[0]:], True))) - 1
+        warnings.append(f'the record starts with the motor running: its first '
+                        f'{time[first] - time[0]:.2f} s are left out')
+        time, depth, rate = time[first:], depth[first:], rate[first:]
     if time.size < 20:
         raise ValueError(f'{time.size} samples cannot support a fit (need at least 20)')
     rss = np.array([_fit(depth, lagged_travel(time, rate, lag))[2] for lag in LAG_GRID])

@@ -80,6 +80,17 @@ NODE_SETTINGS = {
 SHARED_SETTINGS = (WinchLimits, DepthEnvelope)
 
 
+def node_specs(node):
+    """
+    Return ``{name: Spec}`` of one node's parameters (``/**``: the shared ones).
+
+    Per node, because two nodes' settings may use one name for different things
+    (``noise_std``: the plant's noise, the controller's expected noise).
+    """
+    classes = SHARED_SETTINGS if node == WILDCARD else NODE_SETTINGS.get(node, ())
+    return {name: spec for cls in classes for name, (_, spec) in cls.specs().items()}
+
+
 def config_dir():
     """Return the package's config folder: the source tree's, or the installed share/ one."""
     here = Path(__file__).resolve()
@@ -242,17 +253,14 @@ def render_parameter_file(merged, comments=False, node_key='{node}'):
         How a node's key is written; ``'/**/{node}'`` matches the node in any namespace.
 
     """
-    specs = {}
-    for classes in NODE_SETTINGS.values():
-        for cls in classes:
-            specs.update(cls.specs())
     lines = []
     for node in sorted(merged, key=lambda n: (n != WILDCARD, list(NODE_SETTINGS).index(n)
                                               if n in NODE_SETTINGS else 0)):
         key = WILDCARD if node == WILDCARD else node_key.format(node=node)
         lines += [f"'{key}':" if key.startswith('/') else f'{key}:', '  ros__parameters:']
+        specs = node_specs(node)
         for name, value in merged[node].items():
-            spec = specs[name][1] if name in specs else None
+            spec = specs.get(name)
             if comments and spec is not None:
                 lines.append(f'    # {spec.describe()}')
             if value == () or value == []:
@@ -300,9 +308,8 @@ def parameters_markdown():
     """Return the README's parameter table: every node's parameters, from the specs."""
     rows = ['| node | parameter | default | unit | range | set while running | meaning |',
             '|---|---|---|---|---|---|---|']
-    specs = {name: spec for classes in NODE_SETTINGS.values() for cls in classes
-             for name, (_, spec) in cls.specs().items()}
     for node, values in default_parameters().items():
+        specs = node_specs(node)
         for name, default in values.items():
             spec = specs[name]
             if spec.choices:

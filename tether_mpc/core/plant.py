@@ -118,9 +118,17 @@ class WinchPlant:
         noise = self.settings.noise_std
         return self.depth + (self._rng.normal(0.0, noise) if noise > 0.0 else 0.0)
 
-    def step(self, pulse_rate):
+    def step(self, pulse_rate, dt=None):
         """
         Run the motor at ``pulse_rate`` (Hz, positive down) for one period.
+
+        Parameters
+        ----------
+        pulse_rate : float
+            Commanded pulse rate, Hz; the motor's limits apply.
+        dt : float, optional
+            Length of this step, s (default: the plant's ``period``). A plant on a wall-clock
+            timer passes the time that really passed, so a late tick loses no travel.
 
         Returns
         -------
@@ -128,7 +136,10 @@ class WinchPlant:
             The depth measured at the end of the period, m.
 
         """
-        dt = self.period
+        if dt is None:
+            dt = self.period
+        elif not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f'dt must be a positive number of seconds, got {dt!r}')
         rate = self.motor.step(pulse_rate, dt)
         lag = self.settings.lag
         if lag > 0.0:

@@ -19,11 +19,11 @@ Subscribes to each chosen topic as serialized messages and writes them with thei
 time. The bag is made readable on disk every ``flush_period`` (a SIGKILL loses at most that
 much) and closed properly on Ctrl-C or SIGTERM; ``ros2 bag info`` / ``ros2 bag play`` read it.
 Topics that are not of the stack (``topics`` may name any) are recorded once they appear, with
-the type the graph reports. The setpoint preview is joined last, once ``depth`` and
-``winch/pulse_rate`` (which every stack publishes) and every other sensor stream with a known
-publisher have been heard (or after 10 s): a trajectory publisher that waits for its
-preview's listeners before a cast (``wait_for_subscribers``) then starts it only when the
-recording is complete.
+the type the graph reports. The topics a run waits on for its listeners, the setpoint preview
+(``trajectory_publisher``'s ``wait_for_subscribers``) and ``winch/cmd_vel`` (``open_loop``'s
+``--wait-for``), are joined last, once ``depth`` and ``winch/pulse_rate`` (which every stack
+publishes) and every other sensor stream with a known publisher have been heard (or after
+10 s): a cast or an open-loop run then starts only when the recording is complete.
 """
 
 import datetime
@@ -39,6 +39,10 @@ from .topics import message_class
 from .topics import STACK_TOPICS
 from ..bag import BagWriter
 from ..core.supervision import RecorderSettings
+
+
+# Topics whose listeners a run waits for before it starts (see the module docstring).
+JOINED_LAST = ('depth_setpoint_preview', 'winch/cmd_vel')
 
 
 def split_names(text):
@@ -63,9 +67,8 @@ class RecorderNode(SettingsNode):
         wanted = split_names(settings.topics) or list(STACK_TOPICS)
         self.pending = {self.resolve_topic_name(name): name for name in wanted}
         self.counts = {}
-        self.streams = []  # sensor topics, to be heard before the preview is joined
-        self.last_joined = {t: n for t, n in self.pending.items()
-                            if n == 'depth_setpoint_preview'}
+        self.streams = []  # sensor topics, to be heard before JOINED_LAST is joined
+        self.last_joined = {t: n for t, n in self.pending.items() if n in JOINED_LAST}
         for topic in self.last_joined:
             del self.pending[topic]
         self.started = now_seconds(self)
@@ -101,7 +104,7 @@ class RecorderNode(SettingsNode):
             del self.pending[topic]
 
     def join_last(self):
-        """Join the preview once every published sensor stream has been heard."""
+        """Join the JOINED_LAST topics once every published sensor stream has been heard."""
         always = {self.resolve_topic_name(name) for name in ('depth', 'winch/pulse_rate')}
         waiting = [t for t in self.streams if self.counts[t] == 0
                    and (t in always or self.count_publishers(t))]

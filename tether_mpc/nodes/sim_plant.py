@@ -55,6 +55,9 @@ class SimPlantNode(SettingsNode):
         self.water = DepthConverter(self.settings[DepthSettings])
         self.rate = 0.0
         self.rate_watch = Watchdog(node.rate_timeout)
+        self.last_tick = None
+        # A tick later than this is taken as a pause of the process, not as travel.
+        self.longest_step = 5.0 * node.sample_period
         self.events_aligned = False
         self.frame_id = self.get_name()
         noise_pa = self.settings[PlantSettings].noise_std * self.water.pascal_per_metre
@@ -91,7 +94,13 @@ class SimPlantNode(SettingsNode):
         if self.rate_watch.expired(now) and self.rate != 0.0:
             self.get_logger().warning('no winch/pulse_rate: the simulated driver stops the motor')
             self.rate = 0.0
-        measured = self.plant.step(self.rate)
+        # Step by the time that really passed: the executor skips late timer periods, and a
+        # plant that lost them would move less per second than the winch it stands for.
+        elapsed = self.plant.period if self.last_tick is None else now - self.last_tick
+        self.last_tick = now
+        if elapsed <= 0.0:
+            return
+        measured = self.plant.step(self.rate, min(elapsed, self.longest_step))
         message = FluidPressure()
         message.header.stamp = self.get_clock().now().to_msg()
         message.header.frame_id = self.frame_id
