@@ -75,18 +75,20 @@ def test_a_recorded_run_replays_the_same_messages_with_their_timing(cleanup, tmp
     assert stack.stop()['recorder'] == 0
     assert 'closed' in stack.log('recorder')
     recorded = read_bag(bag)['/rec/pressure']
-    # Replay the recorded pressure into a fresh depth_sensor in another namespace.
-    replay = Stack(tmp_path / 'play', '/play', nodes=('depth_sensor', 'player'),
-                   sets=[f'player.bag={bag}', 'player.topics=/rec/pressure',
-                         'player.remap=/rec/pressure:=pressure', 'player.start_delay=0.5',
-                         'player.wait_for_subscribers=2'])  # the probe, the depth_sensor
-    cleanup.append(replay)
+    # Replay the recorded pressure into a fresh depth_sensor in another namespace. The probe
+    # listens first; the player waits for it and the depth_sensor, then gives the sensor's
+    # depth stream (which nothing waits on) time to reach the probe.
     probe = Probe('/play', 'play_probe')
     cleanup.append(probe)
     played = probe.record(FluidPressure, 'pressure', deep(SENSOR_QOS),
                           lambda m: (m.header.stamp.sec, m.header.stamp.nanosec,
                                      m.fluid_pressure))
-    depths = probe.record(Float64, 'depth', SENSOR_QOS)
+    depths = probe.record(Float64, 'depth', deep(SENSOR_QOS))
+    replay = Stack(tmp_path / 'play', '/play', nodes=('depth_sensor', 'player'),
+                   sets=[f'player.bag={bag}', 'player.topics=/rec/pressure',
+                         'player.remap=/rec/pressure:=pressure', 'player.start_delay=1.5',
+                         'player.wait_for_subscribers=2'])  # the probe, the depth_sensor
+    cleanup.append(replay)
     assert probe.spin_until(lambda: replay.processes['player'].poll() is not None, 30.0)
     assert replay.processes['player'].returncode == 0
     probe.spin_for(0.3)
@@ -97,10 +99,10 @@ def test_a_recorded_run_replays_the_same_messages_with_their_timing(cleanup, tmp
     assert f'played {len(sent)} messages' in replay.log('player')
     remaining = iter(sent)
     assert all(value in remaining for value in values)  # in order, nothing added
-    assert len(values) >= len(sent) - 1
+    assert len(values) >= len(sent) - 1, f'{len(values)} of {len(sent)} arrived'
     gaps = [b[0] - a[0] for a, b in zip(played, played[1:])]
     recorded_gaps = [b[0] - a[0] for a, b in zip(recorded, recorded[1:])]
     assert sum(gaps) == pytest.approx(sum(recorded_gaps), abs=0.1)
     # The fresh depth_sensor took the replayed readings (best-effort delivery on a loaded
     # machine may drop one or two on the way to it or back).
-    assert len(depths) >= len(sent) - 2
+    assert len(depths) >= len(sent) - 2, f'{len(depths)} depths from {len(sent)} pressures'
