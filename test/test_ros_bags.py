@@ -76,8 +76,9 @@ def test_a_recorded_run_replays_the_same_messages_with_their_timing(cleanup, tmp
     assert 'closed' in stack.log('recorder')
     recorded = read_bag(bag)['/rec/pressure']
     # Replay the recorded pressure into a fresh depth_sensor in another namespace. The probe
-    # listens first; the player waits for it and the depth_sensor, then gives the sensor's
-    # depth stream (which nothing waits on) time to reach the probe.
+    # listens first; the player waits until the probe and the depth_sensor listen, then 3 s
+    # more: a best-effort reader drops what comes before it has itself matched the writer,
+    # and on a loaded machine that side of discovery can lag by seconds.
     probe = Probe('/play', 'play_probe')
     cleanup.append(probe)
     played = probe.record(FluidPressure, 'pressure', deep(SENSOR_QOS),
@@ -86,7 +87,7 @@ def test_a_recorded_run_replays_the_same_messages_with_their_timing(cleanup, tmp
     depths = probe.record(Float64, 'depth', deep(SENSOR_QOS))
     replay = Stack(tmp_path / 'play', '/play', nodes=('depth_sensor', 'player'),
                    sets=[f'player.bag={bag}', 'player.topics=/rec/pressure',
-                         'player.remap=/rec/pressure:=pressure', 'player.start_delay=1.5',
+                         'player.remap=/rec/pressure:=pressure', 'player.start_delay=3.0',
                          'player.wait_for_subscribers=2'])  # the probe, the depth_sensor
     cleanup.append(replay)
     assert probe.spin_until(lambda: replay.processes['player'].poll() is not None, 30.0)

@@ -28,6 +28,7 @@ from tether_mpc.core.trajectory import DONE
 from tether_mpc.core.trajectory import HOLDING
 from tether_mpc.core.trajectory import minimum_move_time
 from tether_mpc.core.trajectory import MOVING
+from tether_mpc.core.trajectory import plan_from
 from tether_mpc.core.trajectory import Trajectory
 from tether_mpc.core.trajectory import TrajectorySettings
 
@@ -109,3 +110,21 @@ def test_bad_plans_are_refused_naming_the_segment(plan, message):
     with pytest.raises(CastPlanError) as error:
         Trajectory(plan, LIMITS)
     assert message in str(error.value)
+
+
+def test_a_plan_from_elsewhere_is_led_in_from_where_the_setpoint_is():
+    plan = {'start_depth': 2.0, 'segments': [{'depth': 4.0, 'hold_time': 5.0}]}
+    assert plan_from(plan, 2.03, 0.0) is plan  # close enough, at rest: as written
+    led = plan_from(plan, 0.5, 0.0)
+    assert led['start_depth'] == 0.5 and led['segments'][0] == {'depth': 2.0}
+    assert led['segments'][1:] == plan['segments']
+    trajectory = Trajectory(led, LIMITS)
+    assert trajectory.setpoint(0.0) == pytest.approx(0.5)  # no jump
+    assert trajectory.final_depth == 4.0
+    # Still moving up at 0.1 m/s: the lead-in turns from that speed, without a kink.
+    moving = Trajectory(plan_from(plan, 2.0, -0.1), LIMITS)
+    assert moving.speed(0.0) == pytest.approx(-0.1)
+    assert moving.setpoint(0.0) == pytest.approx(2.0)
+    # A malformed plan is passed on untouched, for the Trajectory to name its fault.
+    for bad in ([1, 2], {'segments': 'x'}, {'start_depth': 'top', 'segments': []}):
+        assert plan_from(bad, 1.0, 0.0) is bad

@@ -400,6 +400,45 @@ def move_plan(from_depth, to_depth, move_time=None, hold_time=0.0, start_speed=0
     return {'start_depth': from_depth, 'start_speed': start_speed, 'segments': [segment]}
 
 
+# m: a plan that starts this close to where the setpoint is starts from there as written.
+START_TOLERANCE = 0.05
+
+
+def plan_from(plan, depth, speed=0.0):
+    """
+    Return ``plan`` as run from where the setpoint is now.
+
+    Parameters
+    ----------
+    plan : dict
+        A cast plan (the offline simulator's format).
+    depth : float
+        Setpoint depth now, m (positive down).
+    speed : float
+        Setpoint speed now, m/s (positive down).
+
+    Returns
+    -------
+    dict
+        ``plan`` itself when it starts within ``START_TOLERANCE`` of ``depth`` at rest;
+        otherwise the plan led in by a first move from ``depth`` (continuing at ``speed``) to
+        the plan's ``start_depth``, timed from the limits, so a new plan never makes the
+        setpoint jump. A malformed plan is returned as is, for :class:`Trajectory` to refuse
+        with its reason.
+
+    """
+    if not (isinstance(plan, dict) and isinstance(plan.get('segments'), list)):
+        return plan
+    start = plan.get('start_depth', 0.0)
+    if isinstance(start, bool) or not isinstance(start, (int, float)):
+        return plan
+    if not speed and abs(start - depth) <= START_TOLERANCE:
+        return plan
+    return {'start_depth': depth, 'start_speed': speed,
+            'segments': [{'depth': start}] + plan['segments']}
+
+
 __all__ = ['CastPlanError', 'SettingsError', 'Trajectory', 'TrajectorySettings',
-           'cubic_coefficients', 'minimum_move_time', 'move_plan', 'resample_preview',
+           'cubic_coefficients', 'minimum_move_time', 'move_plan', 'plan_from',
+           'resample_preview', 'START_TOLERANCE',
            'WAITING', 'MOVING', 'HOLDING', 'DONE']

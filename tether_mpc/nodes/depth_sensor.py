@@ -26,6 +26,8 @@ what it reads on ``pressure`` too (for recordings), and reopens a lost or silent
 backoff; bad lines, a bad PROM and impossible readings are refused with a warning.
 """
 
+import math
+
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Empty
@@ -50,6 +52,10 @@ from ..core.supervision import Watchdog
 from ..serial_link import SerialLink
 
 
+# s: the PROM asked for at connect takes a round trip; raw readings before it are expected.
+PROM_WAIT = 1.0
+
+
 class DepthSensorNode(SettingsNode):
     """Pressure to depth, with plausibility checks and surface tare."""
 
@@ -67,6 +73,7 @@ class DepthSensorNode(SettingsNode):
         serial = self.settings[SerialSettings]
         self.link = None
         self.prom = None
+        self.prom_asked = -math.inf  # s
         if serial.port:
             self.link = SerialLink(serial.port, serial.baudrate, on_connect=self._on_connect,
                                    silence_timeout=check.sensor_timeout)
@@ -102,6 +109,7 @@ class DepthSensorNode(SettingsNode):
         self.prom = None
         if output == 'raw':
             link.send('PROM?')
+            self.prom_asked = now_seconds(self)
         self.check.reset()
         self.get_logger().info(f'sensor board connected on {link.url} ({output} readings)')
 
@@ -124,8 +132,13 @@ class DepthSensorNode(SettingsNode):
             return numbers(message, 2)[0]
         if message.verb == 'RAW':
             if self.prom is None:
+                now = now_seconds(self)
+                if now - self.prom_asked < PROM_WAIT:
+                    return None  # the PROM is on its way
                 self.link.send('PROM?')
-                raise SensorError('raw reading before a valid PROM: asked for it again')
+                self.prom_asked = now
+                raise SensorError(f'no valid PROM within {PROM_WAIT:g} s of asking: asked '
+                                  'again; raw readings are dropped until it comes')
             d1, d2 = numbers(message, 2, int)
             return compensate(d1, d2, self.prom)[0]
         if message.verb == 'PROM':

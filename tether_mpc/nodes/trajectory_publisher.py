@@ -44,6 +44,7 @@ from ..core.settings import DepthEnvelope
 from ..core.supervision import PublisherSettings
 from ..core.trajectory import CastPlanError
 from ..core.trajectory import move_plan
+from ..core.trajectory import plan_from
 from ..core.trajectory import Trajectory
 from ..core.trajectory import WAITING
 from ..params import load_cast
@@ -51,9 +52,6 @@ from ..params import parse_cast
 
 # A plan whose start is this close to where the payload is starts as given; farther, a smooth
 # move there is put in front of it.
-START_TOLERANCE = 0.05  # m
-
-
 class TrajectoryPublisherNode(SettingsNode):
     """Cast plans and depth commands to a setpoint stream."""
 
@@ -126,14 +124,12 @@ class TrajectoryPublisherNode(SettingsNode):
         depth, speed = current
         if command is not None:
             plan = move_plan(depth, command, start_speed=speed)
-        elif self._needs_lead_in(plan, depth, speed):
+        else:
             try:
-                self._trajectory_for(plan)  # errors name the sender's segments, not ours
+                self._trajectory_for(plan)  # errors name the sender's segments, not the lead-in
             except CastPlanError as error:
                 return str(error)
-            lead_in = {'depth': plan.get('start_depth', 0.0)}
-            plan = {'start_depth': depth, 'start_speed': speed,
-                    'segments': [lead_in] + plan['segments']}
+            plan = plan_from(plan, depth, speed)
         try:
             trajectory = self._trajectory_for(plan, now)
         except CastPlanError as error:
@@ -148,16 +144,6 @@ class TrajectoryPublisherNode(SettingsNode):
             f'{depth:.3f} m to {trajectory.final_depth:.3f} m in {trajectory.duration:.1f} s')
         self._publish_state(now)
         return None
-
-    @staticmethod
-    def _needs_lead_in(plan, depth, speed):
-        """Whether a well-formed plan starts away from where the setpoint is (or in motion)."""
-        if not (isinstance(plan, dict) and isinstance(plan.get('segments'), list)):
-            return False  # malformed: the Trajectory refuses it with the reason
-        start = plan.get('start_depth', 0.0)
-        if isinstance(start, bool) or not isinstance(start, (int, float)):
-            return False
-        return bool(speed) or abs(start - depth) > START_TOLERANCE
 
     def on_depth_command(self, message):
         target = message.data
