@@ -50,8 +50,7 @@ from ..core.trajectory import WAITING
 from ..params import load_cast
 from ..params import parse_cast
 
-# A plan whose start is this close to where the payload is starts as given; farther, a smooth
-# move there is put in front of it.
+
 class TrajectoryPublisherNode(SettingsNode):
     """Cast plans and depth commands to a setpoint stream."""
 
