@@ -264,6 +264,10 @@ def test_stale_depth_commands_zero_and_the_controller_resumes_without_a_jump(sta
     depth = probe.publisher(Float64, 'depth', SENSOR_QOS)
     command = probe.publisher(Float64, 'depth_command', COMMAND_QOS)
     assert probe.wait_for_subscriber(command)
+    # Both nodes hear the depth (the planner while idle), and the controller's latched status
+    # has reached the probe: discovery done both ways before the test's clock starts.
+    assert probe.wait_for_subscriber(depth, count=2)
+    assert probe.spin_until(lambda: status, 10.0)
 
     def feed(seconds, value):
         end = time.monotonic() + seconds

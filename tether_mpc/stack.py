@@ -182,8 +182,8 @@ class Probe:
             self.executor.spin_once(timeout_sec=0.02)
         return bool(condition())
 
-    def wait_for_subscriber(self, publisher, timeout=10.0):
-        return self.spin_until(lambda: publisher.get_subscription_count() > 0, timeout)
+    def wait_for_subscriber(self, publisher, timeout=10.0, count=1):
+        return self.spin_until(lambda: publisher.get_subscription_count() >= count, timeout)
 
     def close(self):
         self.executor.shutdown()
