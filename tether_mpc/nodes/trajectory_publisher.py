@@ -124,11 +124,13 @@ class TrajectoryPublisherNode(SettingsNode):
         if command is not None:
             plan = move_plan(depth, command, start_speed=speed)
         else:
-            try:
-                self._trajectory_for(plan)  # errors name the sender's segments, not the lead-in
-            except CastPlanError as error:
-                return str(error)
-            plan = plan_from(plan, depth, speed)
+            led_in = plan_from(plan, depth, speed)
+            if led_in is not plan:
+                try:
+                    self._trajectory_for(plan)  # errors name the sender's segments, not ours
+                except CastPlanError as error:
+                    return str(error)
+            plan = led_in
         try:
             trajectory = self._trajectory_for(plan, now)
         except CastPlanError as error:
