@@ -18,6 +18,9 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- daqp (the QP solver) and rosbags (bag files) have no rosdep keys: pip installs them
+       from requirements/runtime.txt (see the README, "On a real ROS 2 Jazzy install"). -->
 
   <test_depend>ament_copyright</test_depend>
   <test_depend>ament_flake8</test_depend>

@@ -24,6 +24,8 @@
     gravity: 9.80665
     # Pressure at the surface (atmospheric); set by a tare [Pa] (range 50000 .. 120000)
     surface_pressure: 101325.0
+    # Frame id stamped on the pressure messages: where the sensor is
+    sensor_frame: payload
     # Lowest absolute pressure taken as a reading; below is a sensor fault [Pa] (range 0 .. 200000)
     min_pressure: 30000.0
     # Highest absolute pressure taken as a reading (the MS5837-30BA reads to 30 bar) [Pa] (range 100000 .. 1e+08)
@@ -40,6 +42,12 @@
     tare_at_start: false
     # Readings averaged for a surface tare [samples] (range 1 .. 10000)
     tare_samples: 20
+    # A tare is refused when winch/cable_out is more than this: the payload cannot be deeper than the cable paid out, so only then is it known to be at the surface [m] (range 0 .. 2)
+    tare_max_cable_out: 0.3
+    # A requested tare is refused when its surface differs from the current surface_pressure by more than this (a plausible weather change; 1000 Pa is 0.1 m of water); set surface_pressure by hand for a new site [Pa] (range 100 .. 20000)
+    tare_max_change: 5000.0
+    # A tare is refused when its readings span more than this depth: the payload is moving, not floating at the surface (noise and waves stay below) [m] (range 0.001 .. 1)
+    tare_max_spread: 0.1
     # What the sensor board is asked to send: pt (compensated pressure and temperature) or raw (D1, D2 and the PROM, compensated here) (one of: pt, raw)
     sensor_output: pt
     # Serial device or pyserial URL of the board; empty: no board (topics only)
@@ -49,7 +57,7 @@
 
 '/**/trajectory_publisher':
   ros__parameters:
-    # Fraction of the motor speed and acceleration a planned move may use; the rest is left to the controller for disturbances (range 0.05 .. 1)
+    # Fraction of the motor speed and acceleration a planned move may use; the rest is left to the controller for disturbances (range 0.05 .. 0.9)
     speed_fraction: 0.8
     # Period of the setpoint and preview messages (use the control period) [s] (range 0.001 .. 1)
     publish_period: 0.05
@@ -78,13 +86,13 @@
     model_gain: 0.0
     # First-order lag of the prediction model [s] (range 0 .. 10)
     model_lag: 0.0
-    # Weight on the mean squared tracking error over the horizon (dmc mode) [1/m^2] (range 1e-06 .. 1e+06)
+    # Weight on the mean squared tracking error over the horizon (dmc mode) [1/m^2] (range 0.1 .. 10)
     error_weight: 1.0
-    # Weight on squared changes of commanded speed (move suppression, dmc mode) [s^2/m^2] (range 0 .. 1e+09)
+    # Weight on squared changes of commanded speed (move suppression, dmc mode); move_weight / error_weight must lie in 5e-4 .. 0.05 [s^2/m^2] (range 0.0005 .. 0.05)
     move_weight: 0.005
-    # Expected depth measurement noise (sets the estimator gains, dmc mode) [m] (range 1e-06 .. 1)
+    # Expected depth measurement noise (sets the estimator gains, dmc mode) [m] (range 1e-06 .. 0.05)
     noise_std: 0.005
-    # How fast unmodelled payload speed may change: currents, gain error (sets the estimator gains, dmc mode) [m/s^2] (range 1e-06 .. 100)
+    # How fast unmodelled payload speed may change: currents, gain error (sets the estimator gains, dmc mode) [m/s^2] (range 1e-06 .. 0.5)
     disturbance_accel: 0.05
     # An innovation larger than this many noise_std is taken whole as a sudden displacement instead of being filtered; 0 turns it off (dmc mode) [noise std] (range 0 .. 100)
     jump_sigmas: 4.0
@@ -119,6 +127,8 @@
     overrun_tolerance: 0.2
     # Not arrived this long after the planned end of a move stops the motor [s] (range 0.1 .. 3600)
     overrun_time: 10.0
+    # Most cable the winch may pay out, counted from the pulses on top of initial_cable_out (depth never exceeds cable out, so no wrong depth moves this line); 0 uses max_depth [m] (range 0 .. 11000)
+    max_cable_out: 0.0
     # Serial device or pyserial URL of the board; empty: no board (topics only)
     port: ''
     # Serial speed [baud] (range 1200 .. 4e+06)
@@ -154,6 +164,8 @@
     gravity: 9.80665
     # Pressure at the surface (atmospheric); set by a tare [Pa] (range 50000 .. 120000)
     surface_pressure: 101325.0
+    # Frame id stamped on the pressure messages: where the sensor is
+    sensor_frame: payload
 
 '/**/recorder':
   ros__parameters:
@@ -165,6 +177,8 @@
     topics: ''
     # How often the bag is made readable on disk: a killed recorder loses at most this much [s] (range 0.05 .. 60)
     flush_period: 1.0
+    # When the bag cannot be written (a full disk) the recorder exits with status 3, the bag kept as its last flush: continue (the winch goes on unrecorded) or stop (it first sends winch/stop true, the operator-stop latch) (one of: continue, stop)
+    on_failure: continue
 
 '/**/player':
   ros__parameters:

@@ -13,10 +13,52 @@
 # limitations under the License.
 
 
-"""Test set-up: keep any ROS 2 traffic on this machine, in a domain of the test run's own."""
+"""
+Test set-up: ROS 2 traffic on this machine, in a domain of the test run's own.
+
+And the fixtures with which process-level tests start stacks and are sure to stop them.
+"""
 
 import os
+import subprocess
+
+import pytest
 
 # Forced, not defaulted: a test must never multicast onto the machine's network.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_DOMAIN_ID'] = str(100 + os.getpid() % 100)
+
+
+@pytest.fixture
+def stacks():
+    """Stacks, probes, processes and emulated boards a test starts, ended after it, last first."""
+    from tether_mpc.emulator import PtyBoard
+    from tether_mpc.stack import Stack
+    started = []
+    yield started
+    for item in reversed(started):
+        if isinstance(item, Stack):
+            item.stop()
+        elif isinstance(item, subprocess.Popen):
+            if item.poll() is None:
+                item.kill()
+                item.wait()
+        elif isinstance(item, PtyBoard):
+            item.vanish()
+        else:
+            item.close()
+
+
+@pytest.fixture
+def start_stack(stacks, tmp_path):
+    """Return ``start(namespace, **Stack arguments)``: a stack and a probe in ``namespace``."""
+    from tether_mpc.stack import Probe
+    from tether_mpc.stack import Stack
+
+    def start(namespace, **kwargs):
+        stack = Stack(tmp_path / namespace.strip('/'), namespace, **kwargs)
+        stacks.append(stack)
+        probe = Probe(namespace)
+        stacks.append(probe)
+        return stack, probe
+    return start

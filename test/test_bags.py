@@ -15,10 +15,12 @@
 """Bags written and read without ROS; identification of a known simulated plant."""
 
 import math
+import subprocess
 
 from mcap.reader import make_reader
 import numpy as np
 import pytest
+from tether_mpc.bag import BagWriteError
 from tether_mpc.bag import BagWriter
 from tether_mpc.bag import read_bag
 from tether_mpc.bag import TYPESTORE
@@ -135,3 +137,119 @@ def test_lagged_travel_is_the_integral_of_a_first_order_lag():
     assert np.allclose(travel, exact, atol=1e-9)
     assert lagged_travel(time, np.full(501, 100.0), 0.0)[-1] == pytest.approx(500.0)
     assert math.isclose(travel[0], 0.0)
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """Mount a 300 KB filesystem (tmpfs), unmounted after the test; skip where refused."""
+    folder = tmp_path / 'disk'
+    folder.mkdir()
+    mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=300k', 'tmpfs', str(folder)],
+                             capture_output=True)
+    if mounted.returncode != 0:
+        pytest.skip(f'cannot mount a small tmpfs here: {mounted.stderr.decode().strip()}')
+    yield folder
+    subprocess.run(['umount', '--lazy', str(folder)], check=True)  # even if a file is open
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_a_full_disk_leaves_the_bag_as_its_last_flush_left_it(small_disk, storage):
+    bag = small_disk / 'bag'
+    writer = BagWriter(bag, storage)
+    writer.add_topic('/depth', FLOAT64)
+    written = 0
+    with pytest.raises(BagWriteError) as failure:
+        while written < 10 ** 6:  # 300 KB hold a few thousand; the bound only ends a bug
+            writer.write('/depth', 10 ** 9 + written * 10 ** 7, _serialized(written))
+            written += 1
+            if written % 200 == 0:
+                writer.flush()
+    flushed = written - written % 200  # the disk filled after this many had been flushed
+    reason = str(failure.value)
+    assert ('No space left' in reason or 'disk is full' in reason) and str(bag) in reason
+    assert f'keeps the {writer.kept} message' in reason
+    assert 0 < writer.kept <= flushed and writer.kept % 200 == 0
+    with pytest.raises(BagWriteError):
+        writer.write('/depth', 0, _serialized(0))  # stopped for good: nothing half-written
+    writer.close()  # no-op: the bag stays as it was kept
+    assert [m.data for _, m in read_bag(bag)['/depth']] == list(range(writer.kept))
+    if storage == 'mcap':
+        assert len(_mcap_values(bag)) == writer.kept  # an independent reader agrees
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_a_disk_that_fills_at_close_keeps_the_last_flush(small_disk, storage):
+    bag = small_disk / 'bag'
+    writer = BagWriter(bag, storage)
+    writer.add_topic('/depth', FLOAT64)
+    for i in range(100):
+        writer.write('/depth', 10 ** 9 + i, _serialized(i))
+    writer.flush()
+    for i in range(100, 20000):  # 800 KB, held in memory until the close writes them
+        writer.write('/depth', 10 ** 9 + i, _serialized(i))
+    with pytest.raises(BagWriteError, match='keeps the 100 message'):
+        writer.close()
+    assert [m.data for _, m in read_bag(bag)['/depth']] == list(range(100))
+    if storage == 'mcap':
+        assert len(_mcap_values(bag)) == 100
+
+
+def _garbage_bag(tmp_path, kind):
+    """Make a folder (or file) given to ``report`` and ``identify`` as a bag, but not one."""
+    bag = tmp_path / 'bag'
+    if kind == 'a file':
+        bag.write_text('not a bag\n')
+        return bag
+    if kind == 'truncated':
+        writer = BagWriter(bag, 'mcap')
+        writer.add_topic('/depth', FLOAT64)
+        for i in range(2000):
+            writer.write('/depth', 10 ** 9 + i * 10 ** 7, _serialized(i))
+        writer.close()
+        data = next(bag.glob('*.mcap'))
+        data.write_bytes(data.read_bytes()[:data.stat().st_size // 2])
+        return bag
+    bag.mkdir()
+    levels = ['a0: &a0 [x, x, x, x, x, x, x, x, x]'] + [
+        f'a{i}: &a{i} [' + ', '.join([f'*a{i - 1}'] * 9) + ']' for i in range(1, 9)]
+    metadata = {'not yaml': b'rosbag2_bagfile_information: [1, 2\n',
+                'binary': bytes(range(256)) * 4,
+                'missing keys': b'rosbag2_bagfile_information: {version: 5}\n',
+                'alias bomb': '\n'.join(levels).encode()}[kind]
+    (bag / 'metadata.yaml').write_bytes(metadata)
+    return bag
+
+
+@pytest.mark.parametrize('tool', ['report', 'identify'])
+@pytest.mark.parametrize('kind', ['a file', 'not yaml', 'binary', 'missing keys', 'alias bomb',
+                                  'truncated'])
+def test_report_and_identify_refuse_a_garbage_bag_in_one_line(tool, kind, tmp_path, capsys):
+    import importlib
+    main = importlib.import_module(f'tether_mpc.{tool}').main
+    bag = _garbage_bag(tmp_path, kind)
+    assert main([str(bag), '--out', str(tmp_path / 'out')]) == 2
+    error = capsys.readouterr().err
+    assert error.startswith('error: ') and str(bag) in error
+    assert error.count('\n') == 1 and len(error) < 400
+
+
+def test_the_player_path_refuses_a_bag_whose_metadata_is_an_alias_bomb(tmp_path):
+    from tether_mpc.bag import raw_messages
+    bag = _garbage_bag(tmp_path, 'alias bomb')
+    with pytest.raises(ValueError, match='alias'):
+        next(raw_messages(bag))
+
+
+def test_identified_parameters_stay_inside_the_controllers_ranges(tmp_path):
+    from tether_mpc.core.dmc import DmcSettings
+    from tether_mpc.identify import Identification
+    from tether_mpc.params import collect_parameters
+    from tether_mpc.params import node_settings
+    path = tmp_path / 'identified.yaml'
+    for noise in (0.0, 0.3):  # a perfect fit; a record far noisier than the estimator allows
+        result = Identification(1.0e-4, 1e-6, 0.1, 0.01, noise, 500, [])
+        path.write_text(result.parameters_text('test'))
+        merged = collect_parameters([path])
+        settings = node_settings(merged, 'dmc_controller')[DmcSettings]
+        assert settings.noise_std == min(max(noise, 1e-6), 0.05)
+    assert '# warning: noise_std 0.3 m limited to its range' in path.read_text()

@@ -21,12 +21,15 @@ import pytest
 from tether_mpc.core import dmc
 from tether_mpc.core.plant import PlantSettings
 from tether_mpc.core.plant import WinchPlant
+from tether_mpc.core.settings import DepthEnvelope
 from tether_mpc.core.settings import SettingsError
 from tether_mpc.core.settings import WinchLimits
 from tether_mpc.core.step_response import consecutive_move_times
 from tether_mpc.core.step_response import dynamic_matrix
 from tether_mpc.core.step_response import StepResponse
+from tether_mpc.core.trajectory import TrajectorySettings
 from tether_mpc.params import collect_parameters
+from tether_mpc.params import node_settings
 from tether_mpc.sim import simulate
 
 LIMITS = WinchLimits(max_pulse_rate=1500.0, max_pulse_accel=6000.0, depth_per_pulse=1e-4)
@@ -198,3 +201,82 @@ def test_settings_refuse_bad_values_with_a_clear_message():
     with pytest.raises(ValueError, match='reference must hold 150 setpoints'):
         estimator, controller = dmc.build(dmc.DmcSettings(), LIMITS)
         controller.step(estimator.estimate(), np.zeros(3))
+
+
+# The run-time parameters of the settings the offline simulator runs (a changed one must be safe
+# at any value its range allows). Of the other run-time ones in params.NODE_SETTINGS, the
+# supervision and safety timeouts and latches act on messages and the sensor's water figures on
+# pressures, neither of which the offline loop has: they are left to the node tests.
+SWEPT_SETTINGS = (('trajectory_publisher', TrajectorySettings),
+                  ('dmc_controller', dmc.DmcSettings))
+RUNTIME_EXTREMES = [(node, name, value)
+                    for node, cls in SWEPT_SETTINGS
+                    for name, (_, spec) in cls.specs().items() if spec.runtime
+                    for value in (spec.low, spec.high)]
+# Short casts that use each setting: auto-timed moves (speed_fraction), holds, displacements
+# (jump_sigmas) and a current (disturbance_accel); bench and tank scales.
+SWEEP_RUNS = {
+    'bench': (['/**.depth_per_pulse=0.5e-3', '/**.max_depth=10.0', 'sim_plant.gain=0.5e-3'],
+              {'segments': [{'depth': 3.0, 'hold_time': 3.0},
+                            {'depth': 1.5, 'move_time': 6.0, 'hold_time': 4.0},
+                            {'depth': 0.0}]}),
+    'tank, displacements': (
+        TANK + ['sim_plant.displacement_times=[4.0, 13.0]',
+                'sim_plant.displacement_offsets=[0.05, 0.05]',
+                'sim_plant.displacement_durations=[1.5, 1.5]'],
+        {'segments': [{'depth': 0.6, 'hold_time': 3.0},
+                      {'depth': 0.3, 'move_time': 4.0, 'hold_time': 6.0},
+                      {'depth': 0.0}]}),
+    # A 50 degree cable pays out 0.64 m of depth per metre: moves timed for the nominal gain.
+    'tank, current': (TANK + ['sim_plant.cable_angle_deg=50.0'],
+                      {'segments': [{'depth': 0.5, 'move_time': 8.0, 'hold_time': 4.0},
+                                    {'depth': 0.0, 'move_time': 6.0}]}),
+}
+# A sane run tracks (true-depth RMSE within this factor of the nominal run's, plus the sensor's
+# noise) and does not chatter (pulse-rate total variation per second within this factor of
+# nominal).
+TRACKING_FACTOR = 4.0
+CHATTER_FACTOR = 4.0
+SENSOR_NOISE = 0.005  # m, sim_plant.noise_std
+
+
+@pytest.fixture(scope='module')
+def nominal_runs():
+    return {name: simulate(plan, collect_parameters([], overrides), seed=3)
+            for name, (overrides, plan) in SWEEP_RUNS.items()}
+
+
+def test_the_sweep_covers_every_runtime_setting_the_simulator_reads():
+    from tether_mpc.params import NODE_SETTINGS
+    swept = {cls for _, cls in SWEPT_SETTINGS}
+    assert all(cls in NODE_SETTINGS[node] for node, cls in SWEPT_SETTINGS)
+    assert len(RUNTIME_EXTREMES) == 2 * sum(
+        spec.runtime for cls in swept for _, spec in cls.specs().values())
+
+
+@pytest.mark.parametrize('run_name', sorted(SWEEP_RUNS))
+@pytest.mark.parametrize('node, name, value', RUNTIME_EXTREMES)
+def test_every_runtime_setting_is_safe_at_its_extremes(nominal_runs, run_name, node, name,
+                                                       value):
+    overrides, plan = SWEEP_RUNS[run_name]
+    parameters = collect_parameters([], overrides + [f'{node}.{name}={value!r}'])
+    run = simulate(plan, parameters, seed=3)
+    nominal = nominal_runs[run_name].summary
+    summary = run.summary
+    assert summary['rmse_m'] <= TRACKING_FACTOR * nominal['rmse_m'] + SENSOR_NOISE
+    # Per second: a slower speed_fraction makes a longer run.
+    assert (summary['pulse_rate_tv_hz'] / summary['duration_s']
+            <= CHATTER_FACTOR * nominal['pulse_rate_tv_hz'] / nominal['duration_s'])
+    assert summary['max_abs_pulse_rate_hz'] <= run.max_pulse_rate
+    max_depth = node_settings(parameters, 'stepper_pfm')[DepthEnvelope].max_depth
+    assert np.all((run.true_depth > -0.05) & (run.true_depth < max_depth))
+    # The displacements themselves make most of the nominal run's largest error; a setting may
+    # add a quarter of the stepper's overrun latch (overrun_tolerance, 0.2 m by default) to it.
+    assert summary['max_abs_error_m'] <= nominal['max_abs_error_m'] + 0.05
+
+
+@pytest.mark.parametrize('move_weight, error_weight', [(5.0e-4, 10.0), (0.05, 0.1)])
+def test_the_weights_are_refused_where_only_their_ratio_would_be_unsafe(move_weight,
+                                                                        error_weight):
+    with pytest.raises(SettingsError, match='move_weight / error_weight is .* must lie in'):
+        dmc.DmcSettings(move_weight=move_weight, error_weight=error_weight)

@@ -131,3 +131,91 @@ def test_each_table_row_describes_that_nodes_own_parameter():
             for name, (_, spec) in cls.specs().items():
                 key = (node, name) if (node, name) in rows else (WILDCARD, name)
                 assert rows[key].rstrip(' |').endswith(spec.description), (node, name)
+
+
+def _alias_bomb(levels=9):
+    """YAML text of a few hundred bytes that expands to 9 ** levels values."""
+    lines = ['a0: &a0 [lol, lol, lol, lol, lol, lol, lol, lol, lol]']
+    lines += [f'a{i}: &a{i} [' + ', '.join([f'*a{i - 1}'] * 9) + ']'
+              for i in range(1, levels)]
+    return '\n'.join(lines) + f'\nsegments: [{{depth: 1.0, hold_time: *a{levels - 1}}}]\n'
+
+
+HOSTILE_YAML = [
+    (_alias_bomb(), 'values once its aliases are expanded'),
+    ('segments: &s [{depth: 1.0}, *s]', 'an alias refers to the value that holds it'),
+    ('[' * 60000, 'nested more than 64 levels deep'),
+    ('segments: [{depth: 1.0, hold_time: ' + '9' * 5000 + '}]', 'is not valid YAML'),
+    ('segments: [' + '{depth: 1.0}, ' * 1001 + ']', '1001 segments, more than the 1000'),
+    ('segments:\n' + '  - {depth: 1.0, move_time: 1.0}\n' * 200001,
+     'more than the 65536 accepted'),
+    ('[' + '1,' * 21000 + ']', 'more than 20000 values'),
+]
+
+
+@pytest.mark.parametrize('text, message', HOSTILE_YAML)
+def test_hostile_cast_plan_text_is_refused_in_one_short_line(text, message):
+    from tether_mpc.core.trajectory import CastPlanError
+    from tether_mpc.params import parse_cast
+    with pytest.raises(CastPlanError) as error:
+        parse_cast(text)
+    assert message in str(error.value)
+    assert '\n' not in str(error.value) and len(str(error.value)) < 250
+
+
+@pytest.mark.parametrize('text, message', HOSTILE_YAML[:4] + [
+    ('[' * 100000, 'nested more than 64 levels deep'),
+    ('[' + '1, ' * 110000 + ']', 'more than 100000 values'),
+    (b'dmc_controller: \xff\xfe', 'is not UTF-8 text'),
+    ('x' * (2 * 1024 * 1024), 'is larger than the 1048576 bytes accepted'),
+])
+def test_hostile_parameter_files_are_refused_by_the_checker_with_exit_2(text, message,
+                                                                        tmp_path, capsys):
+    from tether_mpc.params import main
+    path = tmp_path / 'p.yaml'
+    path.write_bytes(text if isinstance(text, bytes) else text.encode())
+    with pytest.raises(SettingsError, match=message):
+        read_parameter_file(path)
+    assert main([str(path)]) == 2
+    error = capsys.readouterr().err
+    assert message in error and error.count('\n') == 1 and len(error) < 300
+
+
+@pytest.mark.parametrize('override, message', [
+    ('/**.max_depth=' + '9' * 400, 'max_depth: 9999999999...99999999999 is too large a number'),
+    ('/**.max_depth=' + _alias_bomb().replace('\n', ', ').join('{}'), 'is not valid YAML'),
+    ('dmc_controller.move_weight=' + '[' * 1000, 'nested more than 64 levels deep'),
+    ('dmc_controller.move_weight=' + '[0.5, ' * 30 + ']' * 30, 'expected a number, got'),
+])
+def test_the_checker_refuses_hostile_overrides_in_one_short_line(override, message, capsys):
+    from tether_mpc.params import main
+    assert main(['--set', override]) == 2
+    error = capsys.readouterr().err
+    assert message in error and error.count('\n') == 1 and len(error) < 300
+    assert main(['--set', 'dmc_controller.move_weight=0.01']) == 0
+
+
+def test_a_cast_file_that_takes_no_time_is_refused_by_the_run_check(tmp_path, capsys):
+    from tether_mpc.core.trajectory import CastPlanError
+    from tether_mpc.params import load_cast
+    from tether_mpc.stack import main
+    empty = tmp_path / 'empty.yaml'
+    empty.write_text('segments: [{depth: -0.0}]\n')
+    with pytest.raises(CastPlanError, match='takes no time'):
+        load_cast(empty)
+    assert main(['--out', str(tmp_path / 'run'), '--cast', str(empty)]) == 2
+    assert 'takes no time' in capsys.readouterr().err
+    held = tmp_path / 'held.yaml'
+    held.write_text('segments: [{depth: 0.0, hold_time: 1.0}]\n')
+    assert load_cast(held) == {'segments': [{'depth': 0.0, 'hold_time': 1.0}]}
+
+
+def test_range_messages_state_the_rule_and_read_cleanly():
+    from tether_mpc.core.settings import DepthEnvelope
+    from tether_mpc.core.trajectory import TrajectorySettings
+    with pytest.raises(SettingsError, match=r'surface_margin \(2.0 m\) must be less than '
+                                            r'max_depth \(1.0 m\)'):
+        DepthEnvelope(max_depth=1.0, surface_margin=2.0)
+    with pytest.raises(SettingsError) as error:
+        TrajectorySettings(speed_fraction=0.0)
+    assert str(error.value) == 'speed_fraction: 0.0 is below the minimum 0.05'

@@ -30,23 +30,15 @@ from tether_mpc.stack import Stack
 pytestmark = pytest.mark.ros
 
 
-@pytest.fixture
-def cleanup():
-    items = []
-    yield items
-    for item in reversed(items):
-        item.stop() if isinstance(item, Stack) else item.close()
-
-
-def _record(cleanup, folder, namespace, seconds, storage='mcap'):
+def _record(stacks, folder, namespace, seconds, storage='mcap'):
     """Run sim_plant and depth_sensor with a recorder; return (stack, bag folder)."""
     bag = folder / 'bag'
     stack = Stack(folder, namespace, nodes=('recorder', 'sim_plant', 'depth_sensor'),
                   sets=[f'recorder.output={bag}', f'recorder.storage={storage}',
                         'recorder.topics=pressure depth sim/true_depth'])
-    cleanup.append(stack)
+    stacks.append(stack)
     probe = Probe(namespace, 'bag_probe')
-    cleanup.append(probe)
+    stacks.append(probe)
     seen = probe.record(Float64, 'depth', SENSOR_QOS)
     assert probe.spin_until(lambda: len(seen) > 10, 15.0)
     probe.spin_for(seconds)
@@ -54,8 +46,8 @@ def _record(cleanup, folder, namespace, seconds, storage='mcap'):
 
 
 def test_a_recorder_killed_with_sigkill_leaves_a_bag_that_opens_with_all_but_the_last_second(
-        cleanup, tmp_path):
-    stack, bag = _record(cleanup, tmp_path, '/kill_test', 3.0)
+        stacks, tmp_path):
+    stack, bag = _record(stacks, tmp_path, '/kill_test', 3.0)
     killed = time.time()
     stack.kill('recorder', signal.SIGKILL)
     messages = read_bag(bag)
@@ -70,8 +62,8 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_that_opens_with_all_but_the
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
-def test_a_recorded_run_replays_the_same_messages_with_their_timing(cleanup, tmp_path, storage):
-    stack, bag = _record(cleanup, tmp_path / 'rec', '/rec', 2.0, storage)
+def test_a_recorded_run_replays_the_same_messages_with_their_timing(stacks, tmp_path, storage):
+    stack, bag = _record(stacks, tmp_path / 'rec', '/rec', 2.0, storage)
     assert stack.stop()['recorder'] == 0
     assert 'closed' in stack.log('recorder')
     recorded = read_bag(bag)['/rec/pressure']
@@ -80,7 +72,7 @@ def test_a_recorded_run_replays_the_same_messages_with_their_timing(cleanup, tmp
     # more: a best-effort reader drops what comes before it has itself matched the writer,
     # and on a loaded machine that side of discovery can lag by seconds.
     probe = Probe('/play', 'play_probe')
-    cleanup.append(probe)
+    stacks.append(probe)
     played = probe.record(FluidPressure, 'pressure', deep(SENSOR_QOS),
                           lambda m: (m.header.stamp.sec, m.header.stamp.nanosec,
                                      m.fluid_pressure))
@@ -89,7 +81,7 @@ def test_a_recorded_run_replays_the_same_messages_with_their_timing(cleanup, tmp
                    sets=[f'player.bag={bag}', 'player.topics=/rec/pressure',
                          'player.remap=/rec/pressure:=pressure', 'player.start_delay=3.0',
                          'player.wait_for_subscribers=2'])  # the probe, the depth_sensor
-    cleanup.append(replay)
+    stacks.append(replay)
     assert probe.spin_until(lambda: replay.processes['player'].poll() is not None, 30.0)
     assert replay.processes['player'].returncode == 0
     probe.spin_for(0.3)

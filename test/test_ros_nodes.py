@@ -43,43 +43,15 @@ from tether_mpc.sim import simulate
 from tether_mpc.stack import executable
 from tether_mpc.stack import last
 from tether_mpc.stack import Probe
+from tether_mpc.stack import processes_of
 from tether_mpc.stack import ros_env
-from tether_mpc.stack import Stack
+from tether_mpc.stack import run_cast_script
+from tether_mpc.stack import start_cast_script
 
 pytestmark = pytest.mark.ros
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config'
-
-
-@pytest.fixture
-def stacks():
-    """Stacks started by a test, stopped (and their probes closed) after it."""
-    started = []
-    yield started
-    for item in started:
-        if isinstance(item, Stack):
-            item.stop()
-        else:
-            item.close()
-
-
-def start_cast_script(out, *args, timeout=40.0):
-    """Start scripts/run_cast.sh into ``out``; return it once the cast has begun."""
-    script = subprocess.Popen(
-        ['bash', str(ROOT / 'scripts' / 'run_cast.sh'), '--quiet', '--out', str(out), *args],
-        env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    planner_log = out / 'logs' / 'trajectory_publisher.log'
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline and 'plan 1' not in (
-            planner_log.read_text() if planner_log.exists() else ''):
-        time.sleep(0.1)
-    return script
-
-
-def run_cast_script(*args, timeout=120):
-    return subprocess.run(['bash', str(ROOT / 'scripts' / 'run_cast.sh'), '--quiet', *args],
-                          env=ros_env(), capture_output=True, text=True, timeout=timeout)
 
 
 def test_tank_cast_on_the_running_stack_is_tracked_and_agrees_with_offline(tmp_path):
@@ -110,22 +82,15 @@ def test_tank_cast_on_the_running_stack_is_tracked_and_agrees_with_offline(tmp_p
     # Every node stopped, the motor first.
     assert 'all nodes stopped' in result.stdout
     assert 'motor stopped' in (out / 'logs' / 'stepper_pfm.log').read_text()
-    leftover = subprocess.run(['pgrep', '-f', str(out / 'params.yaml')], capture_output=True)
-    assert leftover.stdout == b''
-
-
-def _stack_with_probe(stacks, tmp_path, namespace, **kwargs):
-    stack = Stack(tmp_path / namespace.strip('/'), namespace, **kwargs)
-    stacks.append(stack)
-    probe = Probe(namespace)
-    stacks.append(probe)
-    return stack, probe
+    assert processes_of(out) == []
+    # The monitor's summary reached the script's output (its log existed before the follower).
+    assert '"mse_m2"' in result.stdout
 
 
 def test_a_depth_command_mid_move_turns_smoothly_and_refused_commands_change_nothing(
-        stacks, tmp_path):
-    stack, probe = _stack_with_probe(stacks, tmp_path, '/cmd_test',
-                                     sets=['sim_plant.noise_std=0.002'])
+        stacks, start_stack, tmp_path):
+    stack, probe = start_stack('/cmd_test',
+                               sets=['sim_plant.noise_std=0.002'])
     setpoints = probe.record(Float64, 'depth_setpoint', COMMAND_QOS)
     true_depth = probe.record(Float64, 'sim/true_depth', SENSOR_QOS)
     states = probe.record(String, 'cast_state', LATCHED_QOS, lambda m: json.loads(m.data))
@@ -160,7 +125,9 @@ def test_a_depth_command_mid_move_turns_smoothly_and_refused_commands_change_not
     assert {v for _, v in setpoints[held:]} == {0.5}
     assert last(states)['plan'] == 2
     log = stack.log('trajectory_publisher')
-    assert log.count('refused') >= 5
+    # Throttled per kind of fault: -1 and 11 m share one warning (each is answered on
+    # command_result, see test_ros_commands.py).
+    assert log.count('refused') >= 4
     assert 'outside 0 .. 10 m' in log and 'segment 1: hold_time must not be negative' in log
 
 
@@ -187,8 +154,8 @@ def test_two_buoys_in_two_namespaces_run_casts_at_once_without_cross_talk(tmp_pa
         assert samples['true_depth_m'].max() == pytest.approx(casts[name]['depth'], abs=0.05)
 
 
-def test_killing_the_controller_stops_the_stepper_within_the_watchdog_time(stacks, tmp_path):
-    stack, probe = _stack_with_probe(stacks, tmp_path, '/watchdog_test')
+def test_killing_the_controller_stops_the_stepper_within_the_watchdog_time(start_stack, tmp_path):
+    stack, probe = start_stack('/watchdog_test')
     rates = probe.record(Float64, 'winch/pulse_rate', SENSOR_QOS)
     command = probe.publisher(Float64, 'depth_command', COMMAND_QOS)
     assert probe.wait_for_subscriber(command)
@@ -220,7 +187,7 @@ def _set_parameter(probe, node, name, value, kind):
     return future.result().results[0]
 
 
-def test_bad_parameter_values_are_refused_with_a_clear_message(stacks, tmp_path):
+def test_bad_parameter_values_are_refused_with_a_clear_message(start_stack, tmp_path):
     result = subprocess.run(
         [executable('dmc_controller'), '--ros-args', '-p', 'control_horizon:=500'],
         env=ros_env(), capture_output=True, text=True, timeout=30)
@@ -239,7 +206,7 @@ def test_bad_parameter_values_are_refused_with_a_clear_message(stacks, tmp_path)
         env=ros_env(), capture_output=True, text=True, timeout=30)
     assert result.returncode == 2 and 'cannot read cast plan /no/such.yaml' in result.stderr
 
-    stack, probe = _stack_with_probe(stacks, tmp_path, '/param_test', nodes=('dmc_controller',))
+    stack, probe = start_stack('/param_test', nodes=('dmc_controller',))
     node = 'dmc_controller'
     refused = _set_parameter(probe, node, 'move_weight', -1.0, ParameterType.PARAMETER_DOUBLE)
     assert not refused.successful and 'move_weight' in refused.reason
@@ -253,11 +220,12 @@ def test_bad_parameter_values_are_refused_with_a_clear_message(stacks, tmp_path)
     assert stack.stop() == {node: 0}
 
 
-def test_stale_depth_commands_zero_and_the_controller_resumes_without_a_jump(stacks, tmp_path):
+def test_stale_depth_commands_zero_and_the_controller_resumes_without_a_jump(start_stack,
+                                                                             tmp_path):
     """The probe is the plant: it publishes depth, then goes silent, then comes back."""
     from geometry_msgs.msg import Twist
-    stack, probe = _stack_with_probe(stacks, tmp_path, '/stale_test',
-                                     nodes=('dmc_controller', 'trajectory_publisher'))
+    stack, probe = start_stack('/stale_test',
+                               nodes=('dmc_controller', 'trajectory_publisher'))
     speeds = probe.record(Twist, 'winch/cmd_vel', COMMAND_QOS, lambda m: m.linear.z)
     status = probe.record(String, 'controller_status', LATCHED_QOS,
                           lambda m: json.loads(m.data)['state'])
@@ -290,10 +258,11 @@ def test_stale_depth_commands_zero_and_the_controller_resumes_without_a_jump(sta
     assert abs(first) <= 6000 * 0.05 * 0.5e-3 + 1e-9
 
 
-def test_depth_sensor_publishes_only_plausible_readings_and_tares_on_request(stacks, tmp_path):
+def test_depth_sensor_publishes_only_plausible_readings_and_tares_on_request(start_stack,
+                                                                             tmp_path):
     from sensor_msgs.msg import FluidPressure
     from std_msgs.msg import Empty
-    stack, probe = _stack_with_probe(stacks, tmp_path, '/sensor_test', nodes=('depth_sensor',))
+    stack, probe = start_stack('/sensor_test', nodes=('depth_sensor',))
     depths = probe.record(Float64, 'depth', SENSOR_QOS)
     pressure = probe.publisher(FluidPressure, 'pressure', SENSOR_QOS)
     tare = probe.publisher(Empty, 'tare', COMMAND_QOS)
@@ -335,8 +304,7 @@ def test_ctrl_c_during_a_cast_stops_the_motor_first_and_leaves_no_process(tmp_pa
     assert script.returncode == 130, output
     assert output.index('stopping the motor first') < output.index('all nodes stopped')
     assert 'motor stopped' in (out / 'logs' / 'stepper_pfm.log').read_text()
-    leftover = subprocess.run(['pgrep', '-f', str(out / 'params.yaml')], capture_output=True)
-    assert leftover.stdout == b''
+    assert processes_of(out) == []
 
 
 def test_an_open_loop_run_identifies_the_simulated_winch(tmp_path):
@@ -375,9 +343,9 @@ def test_a_cast_through_the_emulated_boards_tracks_as_with_sim_plant(tmp_path):
     assert 'WARN' not in logs['depth_sensor']
 
 
-def test_the_operator_stop_overrides_the_controller_until_released(stacks, tmp_path):
+def test_the_operator_stop_overrides_the_controller_until_released(start_stack, tmp_path):
     from std_msgs.msg import Bool
-    stack, probe = _stack_with_probe(stacks, tmp_path, '/stop_test')
+    stack, probe = start_stack('/stop_test')
     rates = probe.record(Float64, 'winch/pulse_rate', SENSOR_QOS)
     safety = probe.record(String, 'winch/safety', LATCHED_QOS, lambda m: json.loads(m.data))
     command = probe.publisher(Float64, 'depth_command', COMMAND_QOS)
@@ -393,10 +361,11 @@ def test_the_operator_stop_overrides_the_controller_until_released(stacks, tmp_p
     assert time.monotonic() - stopped_at < 0.2  # at once, no ramp
     probe.spin_for(1.0)  # the controller keeps asking; nothing moves
     assert {v for t, v in rates if t > stopped_at + 0.2} == {0.0}
-    assert last(safety) == {'state': 'operator stop', 'latched': True}
+    assert last(safety)['state'] == 'operator stop' and last(safety)['latched']
     stop.publish(Bool(data=False))
     assert probe.spin_until(lambda: last(rates, 0.0) > 100.0, 5.0)
-    assert probe.spin_until(lambda: last(safety) == {'state': 'ok', 'latched': False}, 2.0)
+    assert probe.spin_until(lambda: last(safety)['state'] == 'ok'
+                            and not last(safety)['latched'], 2.0)
     assert 'operator stop: motor stopped' in stack.log('stepper_pfm')
 
 
@@ -415,12 +384,33 @@ def test_a_board_unplugged_mid_cast_and_a_payload_held_fast_are_caught(tmp_path)
     subprocess.run(['kill', '-USR1', emulator[0]], check=True)  # unplug for 1.5 s
     time.sleep(3.5)
     subprocess.run(['kill', '-USR2', emulator[0]], check=True)  # the payload sticks
-    output, _ = script.communicate(timeout=60)
-    assert script.returncode == 0, output
-    stepper = (out / 'logs' / 'stepper_pfm.log').read_text()
+    stepper_log = out / 'logs' / 'stepper_pfm.log'
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline and 'stall or slack (latched' not in stepper_log.read_text():
+        time.sleep(0.1)
+    # Latched: the motor is held and the cast waits, paused, for the operator.
+    probe = Probe('/', name='stall_probe')
+    try:
+        rates = probe.record(Float64, 'winch/pulse_rate', SENSOR_QOS)
+        states = probe.record(String, 'cast_state', LATCHED_QOS, lambda m: json.loads(m.data))
+        assert probe.spin_until(lambda: last(states, {}).get('state') == 'paused', 10.0)
+        assert probe.spin_until(lambda: len(rates) > 20, 10.0)
+        assert {rate for _, rate in rates} == {0.0}
+    finally:
+        probe.close()
+    assert script.poll() is None  # still waiting: the monitor's timeout stops while paused
+    subprocess.run(['kill', '-USR2', emulator[0]], check=True)  # the payload is freed
+    release = subprocess.run([executable('winch_command'), '--release'], env=ros_env(),
+                             capture_output=True, text=True, timeout=60)
+    assert release.returncode == 0, release.stdout + release.stderr
+    output, _ = script.communicate(timeout=90)
+    assert script.returncode == 0, output  # the rest of the cast ran from where it stopped
+    stepper = stepper_log.read_text()
     assert 'stepper board:' in stepper and ('lost' in stepper or 'cannot open' in stepper)
     assert stepper.count('stepper board connected') >= 2  # and stopped on reconnecting
     assert 'safety: motor held: stall or slack (latched' in stepper
+    assert 'released: stall or slack' in stepper
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['plan_source'].endswith(' (resumed)')
     samples = np.genfromtxt(out / 'samples.csv', delimiter=',', names=True)
-    # Latched: nothing moves for the rest of the run.
-    assert np.all(samples['pulse_rate_hz'][samples['time_s'] > 12.0] == 0.0)
+    assert abs(samples['depth_m'][-1] - 5.0) < 0.05

@@ -14,8 +14,16 @@
 
 """The safety layer between the controller and the motor (no ROS)."""
 
+import math
+
+import numpy as np
 import pytest
 from tether_mpc.core.safety import BOTTOM
+from tether_mpc.core.safety import CABLE
+from tether_mpc.core.safety import check_depth
+from tether_mpc.core.safety import check_preview
+from tether_mpc.core.safety import contested_reason
+from tether_mpc.core.safety import MAX_PREVIEW_LENGTH
 from tether_mpc.core.safety import NO_DEPTH
 from tether_mpc.core.safety import OPERATOR
 from tether_mpc.core.safety import OVERRUN
@@ -119,3 +127,111 @@ def test_a_move_that_overruns_its_plan_stops_the_motor():
 def test_the_envelope_is_validated():
     with pytest.raises(SettingsError, match='surface_margin'):
         DepthEnvelope(max_depth=1.0, surface_margin=2.0)
+
+
+def test_a_wrong_depth_cannot_move_the_cable_out_limit():
+    # A false tare at 1.8 m: the depth reads 1.8 m short all the way down.
+    safety = SafetyGuard(SafetySettings(max_cable_out=10.5),
+                         DepthEnvelope(max_depth=10.0, surface_margin=0.0), DEPTH_PER_PULSE,
+                         cable_per_pulse=DEPTH_PER_PULSE, initial_cable_out=1.8)
+    t, true_depth = 0.0, 1.8
+    while t < 60.0:
+        safety.depth(t, true_depth - 1.8)
+        rate, reason = safety.limit(t, 1500.0)
+        safety.applied(rate, PERIOD)
+        true_depth += rate * DEPTH_PER_PULSE * PERIOD
+        t += PERIOD
+        if reason is not None:
+            break
+    assert reason == CABLE and safety.holding == (CABLE,)
+    assert safety.cable_out == pytest.approx(true_depth)
+    # Held within one step of the limit, though the depth reads 1.8 m less.
+    assert 10.5 - 1e-9 <= true_depth <= 10.5 + 1500.0 * DEPTH_PER_PULSE * PERIOD
+    assert not safety.stopped  # one way only: reeling in is free
+    assert safety.limit(t, -800.0) == (-800.0, None)
+    safety.applied(-800.0, 1.0)
+    safety.depth(t + 1.0, true_depth - 1.8 - 0.4)
+    assert safety.limit(t + 1.0, 800.0) == (800.0, None)
+
+
+def test_the_cable_out_limit_defaults_to_max_depth_and_holds_without_depth():
+    safety = guard()
+    assert safety.max_cable_out == 10.0
+    safety.applied(1000.0, 10.0 / (1000.0 * DEPTH_PER_PULSE))
+    assert safety.limit(0.0, 100.0) == (0.0, CABLE)
+    assert safety.holding == (CABLE, NO_DEPTH)
+
+
+def test_a_release_clears_every_latch_says_which_and_waits_for_a_fresh_plan():
+    safety = guard(overrun_time=1.0, stall_time=2.0)
+    safety.plan(6.0, 1.0)
+    rate, reason = run(safety, 3.0, 1000.0, lambda t: 3.0)  # held fast, and late
+    assert reason == STALL and safety.latches == [STALL, OVERRUN]
+    safety.operator_stop(True)
+    assert safety.limit(3.0, 1000.0) == (0.0, STALL) and safety.stopped
+    assert safety.holding == (STALL, OVERRUN, OPERATOR)
+    assert safety.operator_stop(False) == [STALL, OVERRUN, OPERATOR]
+    # Free at once: the old plan's arrival is long past, but it is no longer the plan.
+    following = run(safety, 1.0, 1000.0, lambda t: 3.0 + 0.5 * (t - 3.0), start=3.0)
+    assert following == (1000.0, None)
+    assert safety.latches == [] and not safety.stopped
+    safety.plan(6.0, 2.0)  # a fresh plan, late already: it is checked again
+    safety.depth(4.05, 3.5)
+    assert safety.limit(4.05, 1000.0) == (0.0, OVERRUN)
+    assert safety.operator_stop(False) == [OVERRUN]
+    assert safety.operator_stop(False) == []
+
+
+def test_a_release_restarts_the_stall_window():
+    safety = guard(stall_time=2.0)
+    run(safety, 1.5, 1000.0, lambda t: 3.0)  # 1.5 s of pulses the depth did not follow
+    safety.operator_stop(True)
+    safety.operator_stop(False)
+    # Following now: the pulses sent before the release are not judged against it.
+    assert run(safety, 1.0, 1000.0, lambda t: 3.0 + 0.5 * (t - 1.5), start=1.5)[1] is None
+
+
+def test_a_contested_input_holds_both_ways_until_it_ends():
+    safety = guard()
+    safety.depth(0.0, 5.0)
+    reason = contested_reason({'/b/depth': ['/b/depth_sensor', '/x/intruder'],
+                               '/b/winch/cmd_vel': ['/b/dmc_controller']})
+    assert reason == 'more than one publisher of /b/depth (/b/depth_sensor, /x/intruder)'
+    safety.contest(reason)
+    assert safety.limit(0.0, -500.0) == (0.0, reason) and safety.stopped
+    safety.contest(contested_reason({'/b/depth': ['/b/depth_sensor']}))
+    assert safety.limit(0.0, -500.0) == (-500.0, None) and not safety.stopped
+
+
+@pytest.mark.parametrize('value', [math.nan, math.inf, -math.inf, 1e300, -1e300, -25.0, True])
+def test_an_implausible_depth_is_refused(value):
+    with pytest.raises(ValueError, match='depth'):
+        check_depth(value)
+
+
+def test_a_plausible_depth_passes():
+    assert check_depth(-0.02) == -0.02 and check_depth(10.4) == 10.4
+
+
+ENVELOPE = DepthEnvelope(max_depth=10.0, surface_margin=0.0)
+
+
+@pytest.mark.parametrize('values, spacing, reason', [
+    ([1.0, math.nan, 1.0], 0.05, 'finite'),
+    ([1.0, 1e300], 0.05, 'outside'),
+    ([1.0, 10.6], 0.05, 'outside'),
+    ([-0.6, 1.0], 0.05, 'outside'),
+    ([1.0], 0.05, 'setpoints'),
+    ([1.0, 1.0], math.inf, 'spacing'),
+    ([1.0, 1.0], 1e-9, 'spacing'),
+])
+def test_a_bad_setpoint_preview_is_refused(values, spacing, reason):
+    with pytest.raises(ValueError, match=reason):
+        check_preview(values, spacing, ENVELOPE)
+
+
+def test_an_absurdly_long_preview_is_refused_and_a_good_one_passes():
+    with pytest.raises(ValueError, match='setpoints'):
+        check_preview(np.ones(MAX_PREVIEW_LENGTH + 1), 0.05, ENVELOPE)
+    values = check_preview([0.0, 5.0, 10.0], 0.05, ENVELOPE)
+    assert values.tolist() == [0.0, 5.0, 10.0]

@@ -104,3 +104,46 @@ def test_module_runs_as_a_program():
          '--params', 'config/tank.yaml'], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert 'true_mse_m2' in result.stdout
+
+
+def _alias_bomb(levels=9):
+    lines = ['a0: &a0 [lol, lol, lol, lol, lol, lol, lol, lol, lol]']
+    lines += [f'a{i}: &a{i} [' + ', '.join([f'*a{i - 1}'] * 9) + ']'
+              for i in range(1, levels)]
+    return '\n'.join(lines) + f'\nsegments: [{{depth: 1.0, hold_time: *a{levels - 1}}}]\n'
+
+
+@pytest.mark.parametrize('cast, arguments, message', [
+    ('segments: [{depth: 1.0, move_time: 1e-300}]', [], 'move_time 1e-300 s is too short'),
+    ('segments: [{depth: 1.0, move_time: 1e308}]', [], 'move_time 1e+308 s is too long'),
+    ('segments: [{depth: 1.0, hold_time: ' + '9' * 330 + '}]', [], 'is too large a number'),
+    (b'segments: [{depth: 1.0}]  # \xe9t\xe9\n', [], 'is not UTF-8 text'),
+    ('[' * 100000, [], 'larger than the 65536 bytes accepted'),
+    ('[' * 60000, [], 'nested more than 64 levels deep'),
+    (_alias_bomb(), [], 'more than 20000 values once its aliases are expanded'),
+    ('segments: [{depth: -0.0}]', [], 'it takes no time'),
+    ('segments: [{depth: 1.0}]', ['--duration', '1e-9'], 'shorter than the two control periods'),
+    ('segments: [{depth: 1.0}]', ['--duration', '1e7'], 'more than the 2000000 simulated'),
+    ('segments: [{depth: 1.0}]', ['--plot', '/nonexistent/x.png'],
+     'cannot write the plot /nonexistent/x.png'),
+])
+def test_cli_refuses_hostile_input_in_one_line_with_exit_status_2(cast, arguments, message,
+                                                                  tmp_path, capsys):
+    path = tmp_path / 'cast.yaml'
+    path.write_bytes(cast if isinstance(cast, bytes) else cast.encode())
+    assert main(['--cast', str(path)] + arguments) == 2
+    error = capsys.readouterr().err
+    assert message in error
+    assert error.startswith('error: ') and error.count('\n') == 1 and len(error) < 300
+
+
+def test_compare_and_plotting_refuse_what_they_cannot_read_or_write(tmp_path, capsys):
+    from tether_mpc.compare import main as compare_main
+    from tether_mpc.plotting import main as plotting_main
+    cast = tmp_path / 'cast.yaml'
+    cast.write_text('segments: [{depth: 0.2, move_time: 2.0}]\n')
+    assert compare_main(['--cast', str(cast), '--plot', '/nonexistent/x.png']) == 2
+    assert 'cannot write the output' in capsys.readouterr().err
+    assert plotting_main([str(tmp_path)]) == 2  # not a run folder
+    error = capsys.readouterr().err
+    assert error.startswith('error: cannot read parameter file') and error.count('\n') == 1

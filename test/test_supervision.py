@@ -110,3 +110,30 @@ def test_turning_round_past_the_depth_range_is_refused():
         Trajectory(move_plan(9.9, 5.0, start_speed=0.5), limits, TrajectorySettings())
     with pytest.raises(CastPlanError, match='start_speed'):
         Trajectory(move_plan(1.0, 2.0, start_speed=5.0), limits, TrajectorySettings())
+
+
+def test_a_tare_is_refused_where_the_payload_cannot_be_at_the_surface():
+    from tether_mpc.core.supervision import tare_refusal
+    settings = SensorCheckSettings()  # 0.3 m cable, 5000 Pa change, 0.1 m spread
+    at_surface = [pressure(0.0) + 300.0, pressure(0.01) + 300.0]  # a little weather, a wave
+    assert tare_refusal(settings, at_surface, SURFACE, RHO_G, cable_out=0.2) is None
+    assert tare_refusal(settings, at_surface, SURFACE, RHO_G) is None  # no winch heard
+    # The case: at 1.8 m a tare was taken (anything up to 120 kPa counted as surface).
+    at_depth = [pressure(1.8)] * 20
+    assert 'tare_max_cable_out' in tare_refusal(settings, at_depth, SURFACE, RHO_G, 1.9)
+    assert 'tare_max_change' in tare_refusal(settings, at_depth, SURFACE, RHO_G)
+    assert '+1.80 m' in tare_refusal(settings, at_depth, SURFACE, RHO_G)
+    lowering = [pressure(0.5 * i / 20) for i in range(20)]  # 0.5 m/s for one second
+    assert 'tare_max_spread' in tare_refusal(settings, lowering, SURFACE, RHO_G, 0.1)
+    # The start tare has no surface yet to compare with (e.g. a lake at altitude)...
+    high_lake = [90000.0] * 20
+    assert 'tare_max_change' in tare_refusal(settings, high_lake, SURFACE, RHO_G)
+    assert tare_refusal(settings, high_lake, SURFACE, RHO_G, check_change=False) is None
+    # ...but the cable and steadiness rules still hold, and a NaN cable out is refused.
+    assert tare_refusal(settings, high_lake, SURFACE, RHO_G, 5.0, check_change=False)
+    assert tare_refusal(settings, at_surface, SURFACE, RHO_G, math.nan) is not None
+
+
+def test_an_absurd_pressure_is_refused_in_a_short_line():
+    refusal = PressureCheck(SensorCheckSettings(), RHO_G).check(0.0, 1e300)
+    assert refusal[0] == 'out of range' and len(refusal[1]) < 120  # was 300 digits long

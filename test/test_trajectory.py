@@ -27,6 +27,7 @@ from tether_mpc.core.trajectory import cubic_coefficients
 from tether_mpc.core.trajectory import DONE
 from tether_mpc.core.trajectory import HOLDING
 from tether_mpc.core.trajectory import minimum_move_time
+from tether_mpc.core.trajectory import move_plan
 from tether_mpc.core.trajectory import MOVING
 from tether_mpc.core.trajectory import plan_from
 from tether_mpc.core.trajectory import Trajectory
@@ -128,3 +129,85 @@ def test_a_plan_from_elsewhere_is_led_in_from_where_the_setpoint_is():
     # A malformed plan is passed on untouched, for the Trajectory to name its fault.
     for bad in ([1, 2], {'segments': 'x'}, {'start_depth': 'top', 'segments': []}):
         assert plan_from(bad, 1.0, 0.0) is bad
+
+
+@pytest.mark.parametrize('plan, message', [
+    ({'segments': [{'depth': 1.0, 'move_time': 1e-300}]}, 'segment 1: move_time 1e-300 s is too '
+     'short (at least 0.001 s'),
+    ({'segments': [{'depth': 1.0, 'move_time': 1e308}]}, 'segment 1: move_time 1e+308 s is too '
+     'long (at most 604800 s)'),
+    ({'segments': [{'depth': 1.0, 'hold_time': 1e308}]}, 'segment 1: hold_time 1e+308 s is too '
+     'long'),
+    ({'segments': [{'depth': 1.0, 'hold_time': 10 ** 330}]}, 'segment 1: hold_time: 1000000'),
+    ({'segments': [{'depth': 1.0, 'hold_time': 10 ** 330}]}, 'is too large a number'),
+    ({'start_depth': -10 ** 330, 'segments': [{'depth': 1.0}]}, 'start_depth: -1000000'),
+    ({'segments': [{'depth': 1.0, 'hold_time': 4e5}, {'depth': 2.0, 'hold_time': 4e5}]},
+     'segment 2: the plan would last more than 604800 s'),
+    ({'segments': [{'depth': 1.0}] * 1002}, 'cast plan: 1002 segments, more than the'),
+    ({'segments': [{'depth': 1.0, 1: 2, 'x': 3}]}, 'segment 1: unknown key(s) 1, x'),
+])
+def test_numbers_too_small_or_too_large_to_run_are_refused(plan, message):
+    with pytest.raises(CastPlanError) as error:
+        Trajectory(plan, LIMITS)
+    assert message in str(error.value)
+    assert len(str(error.value)) < 200
+
+
+def test_a_move_too_short_to_time_is_no_move():
+    # --depth 1e-320 then --depth 0 divided by ~0.
+    there = Trajectory(move_plan(0.0, 1e-320), LIMITS)
+    back = Trajectory(move_plan(there.final_depth, 0.0), LIMITS)
+    for trajectory in (there, back):
+        assert trajectory.duration == 0.0
+        times = np.linspace(-1.0, 1.0, 21)
+        assert np.all(np.isfinite(trajectory.setpoint(times)))
+        assert np.all(trajectory.speed(times) == 0.0)
+
+
+def test_a_refusal_quotes_only_a_short_prefix_of_the_value():
+    huge = [[0.5] * 1000] * 1000  # its repr is 5 MB
+    with pytest.raises(CastPlanError) as error:
+        Trajectory({'segments': [{'depth': 1.0, 'hold_time': huge}]}, LIMITS)
+    assert str(error.value).startswith('segment 1: hold_time: expected a number, got [[0.5')
+    assert len(str(error.value)) < 200
+
+
+HOSTILE = [0, -0.0, 5e-324, 1e-320, 1e-300, 1e-12, 2.5, 1e6, 1e308, -1e308, 10 ** 330,
+           -10 ** 330, math.nan, math.inf, -math.inf, True, None, 'x', [], {}, [1.0], {'a': 1}]
+HOSTILE_FLOATS = [0.0, -0.0, 5e-324, 1e-320, 0.03, 2.0, 9.99, 1e308, -1e308, math.nan,
+                  math.inf, -math.inf]
+
+
+def _runs_or_is_refused(plan):
+    try:
+        trajectory = Trajectory(plan, LIMITS)
+    except CastPlanError:
+        return
+    times = np.linspace(trajectory.start_time - 1.0, trajectory.end_time + 1.0, 41)
+    assert np.all(np.isfinite(trajectory.setpoint(times)))
+    assert np.all(np.isfinite(trajectory.speed(times)))
+    assert np.all((trajectory.setpoint(times) >= -1e-9) & (trajectory.setpoint(times) <= 10.0))
+
+
+@pytest.mark.parametrize('key', ['start_depth', 'start_speed', 'segments', 'depth', 'move_time',
+                                 'hold_time'])
+def test_the_planner_runs_or_refuses_any_value_of_any_field(key):
+    for value in HOSTILE:
+        plan = {'start_depth': 1.0, 'segments': [{'depth': 2.0, 'move_time': 3.0,
+                                                  'hold_time': 1.0}]}
+        if key in plan:
+            plan[key] = value
+        else:
+            plan['segments'][0][key] = value
+        for depth in HOSTILE_FLOATS:
+            for speed in (0.0, -0.3, 0.3, 1e-320, math.nan, math.inf):
+                _runs_or_is_refused(plan_from(plan, depth, speed))
+        _runs_or_is_refused(plan)
+
+
+def test_single_moves_run_or_are_refused_from_any_depth_to_any_depth():
+    for start in HOSTILE_FLOATS:
+        for target in HOSTILE:
+            for speed in (0.0, 0.5, -0.5, 1e-320, math.nan):
+                _runs_or_is_refused(move_plan(start, target, start_speed=speed))
+                _runs_or_is_refused(move_plan(start, target, 1e-300, 1e308, speed))

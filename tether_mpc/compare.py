@@ -29,6 +29,7 @@ import sys
 from .core.dmc import DMC
 from .core.dmc import PAPER
 from .core.settings import SettingsError
+from .core.settings import shorten
 from .core.trajectory import CastPlanError
 from .params import collect_parameters
 from .params import config_dir
@@ -91,15 +92,19 @@ def main(argv=None):
         print(f'{key:24s}' + ''.join(f'{runs[m].summary[key]:14.6g}' for m in MODES))
     for key, value in ratios(runs).items():
         print(f'{key:24s}{value:14.3f}')
-    if args.plot:
-        from .plotting import plot_runs
-        plot_runs([(mode, runs[mode]) for mode in MODES], args.plot, title=args.cast)
-        print(f'plot: {args.plot}')
-    if args.json_out:
-        with open(args.json_out, 'w', encoding='utf-8') as stream:
-            json.dump({**{m: runs[m].summary for m in MODES}, **ratios(runs)}, stream,
-                      indent=2, sort_keys=True)
-        print(f'summary: {args.json_out}')
+    try:
+        if args.plot:
+            from .plotting import plot_runs
+            plot_runs([(mode, runs[mode]) for mode in MODES], args.plot, title=args.cast)
+            print(f'plot: {args.plot}')
+        if args.json_out:
+            with open(args.json_out, 'w', encoding='utf-8') as stream:
+                json.dump({**{m: runs[m].summary for m in MODES}, **ratios(runs)}, stream,
+                          indent=2, sort_keys=True)
+            print(f'summary: {args.json_out}')
+    except (OSError, ValueError) as error:  # no such folder, not writable, unknown format
+        print(f'error: cannot write the output: {shorten(error, 120)}', file=sys.stderr)
+        return 2
     return 0
 
 

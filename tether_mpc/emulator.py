@@ -286,8 +286,11 @@ def main(argv=None):
     signal.signal(signal.SIGUSR1, lambda *_: faults.append('unplug'))
     signal.signal(signal.SIGUSR2, lambda *_: faults.append('hold'))
     print(f'stepper board on {args.stepper}, sensor board on {args.sensor}', flush=True)
+    # Like the nodes, the boards go when the script that started them has gone.
+    parent = os.getppid() if os.environ.get('TETHER_EXIT_WITH_PARENT') == '1' else None
     try:
-        emulator.run(lambda: bool(stopping), faults)
+        emulator.run(lambda: bool(stopping) or (parent is not None and os.getppid() != parent),
+                     faults)
     finally:
         emulator.close()
     return 0

@@ -39,6 +39,7 @@ import sys
 
 import numpy as np
 
+from .core.dmc import DmcSettings
 from .params import NODE_KEY
 
 LAG_GRID = np.concatenate([[0.0], np.geomspace(0.005, 5.0, 60)])  # s
@@ -63,9 +64,15 @@ class Identification:
                  f'{self.lag:.4g} +/- {self.lag_std:.2g} s, residual {self.noise_std:.3g} m, '
                  f'{self.samples} samples']
         lines += [f'# warning: {text}' for text in self.warnings]
+        # The controller's noise_std has a range its estimator is stable in: stay inside it.
+        spec = DmcSettings.specs()['noise_std'][1]
+        noise_std = min(max(self.noise_std, spec.low), spec.high)
+        if noise_std != self.noise_std:
+            lines.append(f'# warning: noise_std {self.noise_std:.3g} m limited to its range '
+                         f'{spec.low:g} .. {spec.high:g} m')
         lines += [f"'{NODE_KEY.format(node='dmc_controller')}':", '  ros__parameters:',
                   f'    model_gain: {self.gain:.6g}', f'    model_lag: {self.lag:.4g}',
-                  f'    noise_std: {max(self.noise_std, 1e-6):.3g}', '']
+                  f'    noise_std: {noise_std:.3g}', '']
         return '\n'.join(lines)
 
 
@@ -193,11 +200,11 @@ def _lag_std(time, depth, rate, lag, sigma2):
 
 def load_open_loop(path, namespace=None):
     """Return ``(time, depth, pulse_rate)`` from a bag (or a run folder holding ``bag/``)."""
-    from .bag import read_bag
     from .report import find_bag
+    from .report import read_recorded
     from .runs import rebuild_run
     bag = find_bag(path)
-    messages = read_bag(bag)
+    messages = read_recorded(bag)
     depths = sorted(t for t in messages if t.endswith('/depth'))
     if namespace is not None:
         depths = [t for t in depths if t == f'/{namespace.strip("/")}/depth'.replace('//', '/')]

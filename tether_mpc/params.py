@@ -33,7 +33,10 @@ from .core.ms5837 import DepthSettings
 from .core.plant import PlantSettings
 from .core.safety import SafetySettings
 from .core.settings import DepthEnvelope
+from .core.settings import name_list
+from .core.settings import quote
 from .core.settings import SettingsError
+from .core.settings import shorten
 from .core.settings import WinchLimits
 from .core.supervision import ControllerSupervision
 from .core.supervision import PlantNodeSettings
@@ -44,6 +47,10 @@ from .core.supervision import SensorCheckSettings
 from .core.supervision import SerialSettings
 from .core.supervision import StepperSettings
 from .core.trajectory import CastPlanError
+from .core.trajectory import check_plan_size
+from .core.trajectory import MAX_PLAN_CHARS
+from .core.trajectory import MAX_PLAN_VALUES
+from .core.trajectory import takes_no_time
 from .core.trajectory import TrajectorySettings
 
 WILDCARD = '/**'
@@ -51,8 +58,49 @@ WILDCARD = '/**'
 NODE_KEY = '/**/{node}'
 
 
+# Bounds of any YAML text a tool or node reads (parameter files, cast plans), so that no text
+# can stall or exhaust a reader: its size, how deep it nests, and how many values it holds once
+# its aliases are expanded (a "billion laughs" text is a few hundred bytes).
+YAML_MAX_CHARS = 1024 * 1024
+YAML_MAX_DEPTH = 64
+YAML_MAX_VALUES = 100000
+
+
+class YamlRefused(yaml.YAMLError):
+    """YAML text beyond the bounds a reader accepts."""
+
+
 class _Loader(yaml.SafeLoader):
-    """YAML loader that also reads ``1e-4`` (no dot) as a number, as users write it."""
+    """
+    Safe YAML loader within the bounds above.
+
+    It also reads ``1e-4`` (no dot) as a number, as users write it.
+    """
+
+    def __init__(self, stream, max_values=YAML_MAX_VALUES):
+        super().__init__(stream)
+        self.max_values = max_values
+        self._depth = 0
+        self._composed = 0
+
+    def compose_node(self, parent, index):
+        # The composer recurses per level: bound it before Python's recursion limit does.
+        self._depth += 1
+        self._composed += 1  # and stop reading a text of too many values early
+        try:
+            if self._depth > YAML_MAX_DEPTH:
+                raise YamlRefused(f'nested more than {YAML_MAX_DEPTH} levels deep')
+            if self._composed > self.max_values:
+                raise YamlRefused(f'more than {self.max_values} values')
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def get_single_node(self):
+        node = super().get_single_node()
+        if node is not None:
+            _check_expanded(node, self.max_values)
+        return node
 
 
 _Loader.add_implicit_resolver(
@@ -61,8 +109,102 @@ _Loader.add_implicit_resolver(
     list('-+0123456789'))
 
 
-def _load_yaml_text(text):
-    return yaml.load(text, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
+def _children(node):
+    if isinstance(node, yaml.SequenceNode):
+        return node.value
+    if isinstance(node, yaml.MappingNode):
+        return [child for pair in node.value for child in pair]
+    return []
+
+
+def _check_expanded(root, max_values):
+    """Refuse a node graph whose aliases expand past the bounds, or refer to themselves."""
+    sizes = {}  # id(node): (values, depth) once expanded; nodes are shared by aliases
+    expanding = set()
+    stack = [(root, False)]
+    while stack:  # depth first, without recursion: an alias chain may nest far
+        node, children_done = stack.pop()
+        key = id(node)
+        if children_done:
+            children = [sizes[id(child)] for child in _children(node)]
+            values = 1 + sum(size for size, _ in children)
+            depth = 1 + max((depth for _, depth in children), default=0)
+            if values > max_values:
+                raise YamlRefused(f'more than {max_values} values once its aliases are '
+                                  'expanded')
+            if depth > YAML_MAX_DEPTH:
+                raise YamlRefused(f'nested more than {YAML_MAX_DEPTH} levels deep once its '
+                                  'aliases are expanded')
+            sizes[key] = (values, depth)
+            expanding.discard(key)
+        elif key not in sizes:
+            if key in expanding:
+                raise YamlRefused('an alias refers to the value that holds it')
+            expanding.add(key)
+            stack.append((node, True))
+            stack.extend((child, False) for child in _children(node))
+
+
+def _yaml_problem(error):
+    """Return what is wrong with YAML text, on one short line, with where it is."""
+    if isinstance(error, yaml.MarkedYAMLError):
+        text = ' '.join(part for part in (error.context, error.problem) if part)
+        mark = error.problem_mark or error.context_mark
+        if mark is not None:
+            text += f' (line {mark.line + 1}, column {mark.column + 1})'
+    else:
+        text = str(error)
+    return shorten(text, 160)
+
+
+def load_yaml_text(text, what, max_chars=YAML_MAX_CHARS, error=SettingsError,
+                   max_values=YAML_MAX_VALUES):
+    """
+    Read YAML text within the bounds every reader of the package keeps.
+
+    Parameters
+    ----------
+    text : str
+        The text.
+    what : str
+        What it is, for the message (``'cast plan'``, ``'parameter file P'``).
+    max_chars : int
+        Longest text accepted, characters.
+    error : type
+        Exception raised for text refused: too long, not YAML, or past the bounds.
+    max_values : int
+        Most values (scalars, lists, mappings) the text may hold, its aliases expanded.
+
+    """
+    if not isinstance(text, str):
+        raise error(f'{what}: expected text, got {type(text).__name__}')
+    if len(text) > max_chars:
+        raise error(f'{what} is {len(text)} characters long, more than the {max_chars} '
+                    'accepted')
+    loader = _Loader(text, max_values)
+    try:
+        return loader.get_single_data()
+    except yaml.YAMLError as problem:
+        raise error(f'{what} is not valid YAML: {_yaml_problem(problem)}') from None
+    except (ValueError, OverflowError, RecursionError) as problem:  # e.g. a 5000-digit integer
+        raise error(f'{what} is not valid YAML: {shorten(problem, 160)}') from None
+    finally:
+        loader.dispose()
+
+
+def read_text(path, what, max_chars=YAML_MAX_CHARS, error=SettingsError):
+    """Return the UTF-8 text of file ``path``, refused (``error``) above ``max_chars`` bytes."""
+    try:
+        with open(path, 'rb') as stream:
+            data = stream.read(max_chars + 1)
+    except OSError as problem:
+        raise error(f'cannot read {what} {path}: {problem.strerror}') from None
+    if len(data) > max_chars:
+        raise error(f'{what} {path} is larger than the {max_chars} bytes accepted')
+    try:
+        return data.decode('utf-8')
+    except UnicodeDecodeError as problem:
+        raise error(f'{what} {path} is not UTF-8 text (byte {problem.start})') from None
 
 
 # The settings classes each node declares as parameters, in declaration order. The winch limits
@@ -70,7 +212,7 @@ def _load_yaml_text(text):
 NODE_SETTINGS = {
     'depth_sensor': (DepthSettings, SensorCheckSettings, SerialSettings),
     'trajectory_publisher': (TrajectorySettings, PublisherSettings, DepthEnvelope, WinchLimits),
-    'dmc_controller': (DmcSettings, ControllerSupervision, WinchLimits),
+    'dmc_controller': (DmcSettings, ControllerSupervision, DepthEnvelope, WinchLimits),
     'stepper_pfm': (StepperSettings, SafetySettings, SerialSettings, DepthEnvelope,
                     WinchLimits),
     'sim_plant': (PlantSettings, PlantNodeSettings, DepthSettings, WinchLimits),
@@ -103,14 +245,10 @@ def config_dir():
     raise FileNotFoundError('tether_mpc config folder not found (source tree or share/)')
 
 
-def _read_yaml(path, what):
-    try:
-        with open(path, encoding='utf-8') as stream:
-            return _load_yaml_text(stream)
-    except OSError as error:
-        raise SettingsError(f'cannot read {what} {path}: {error.strerror}') from None
-    except yaml.YAMLError as error:
-        raise SettingsError(f'{what} {path} is not valid YAML: {error}') from None
+def _read_yaml(path, what, max_chars=YAML_MAX_CHARS, error=SettingsError,
+               max_values=YAML_MAX_VALUES):
+    return load_yaml_text(read_text(path, what, max_chars, error), f'{what} {path}', max_chars,
+                          error, max_values)
 
 
 def _flatten(prefix, values, out):
@@ -137,10 +275,12 @@ def read_parameter_file(path):
     for key, section in data.items():
         node = str(key) if str(key) == WILDCARD else str(key).rstrip('/').split('/')[-1]
         if not isinstance(section, dict) or 'ros__parameters' not in section:
-            raise SettingsError(f'parameter file {path}: {key} needs a ros__parameters section')
+            raise SettingsError(f'parameter file {path}: {shorten(key)} needs a '
+                                'ros__parameters section')
         params = section['ros__parameters'] or {}
         if not isinstance(params, dict):
-            raise SettingsError(f'parameter file {path}: {key}.ros__parameters must be a mapping')
+            raise SettingsError(f'parameter file {path}: {shorten(key)}.ros__parameters must be '
+                                'a mapping')
         _flatten('', params, nodes.setdefault(node, {}))
     return nodes
 
@@ -154,12 +294,9 @@ def parse_override(text):
     name, sep, raw = text.partition('=')
     node, dot, param = name.strip().partition('.')
     if not (sep and dot and node and param):
-        raise SettingsError(f'--set {text!r}: expected NODE.PARAM=VALUE, e.g. '
+        raise SettingsError(f'--set {quote(text)}: expected NODE.PARAM=VALUE, e.g. '
                             'sim_plant.noise_std=0.01')
-    try:
-        value = _load_yaml_text(raw)
-    except yaml.YAMLError:
-        raise SettingsError(f'--set {text!r}: the value is not valid YAML') from None
+    value = load_yaml_text(raw, f'--set {quote(text)}: the value')
     return node, param, value
 
 
@@ -203,14 +340,14 @@ def node_settings(merged, node):
 
     """
     if node not in NODE_SETTINGS:
-        raise SettingsError(f'unknown node {node!r} (known: {", ".join(NODE_SETTINGS)})')
+        raise SettingsError(f'unknown node {quote(node)} (known: {", ".join(NODE_SETTINGS)})')
     classes = NODE_SETTINGS[node]
     values = node_parameters(merged, node)
     known = _known_names(classes)
     own = merged.get(node, {})
-    unknown = sorted(name for name in own if name not in known)
+    unknown = sorted((name for name in own if name not in known), key=str)
     if unknown:
-        raise SettingsError(f'{node}: unknown parameter(s) {", ".join(unknown)}')
+        raise SettingsError(f'{node}: unknown parameter(s) {name_list(unknown)}')
     built = {}
     for cls in classes:
         try:
@@ -224,12 +361,12 @@ def check_nodes(merged):
     """Raise SettingsError for any node section no node of the package reads."""
     for node in merged:
         if node != WILDCARD and node not in NODE_SETTINGS:
-            raise SettingsError(f'unknown node {node!r} in parameters (known: '
+            raise SettingsError(f'unknown node {quote(node)} in parameters (known: '
                                 f'{", ".join(NODE_SETTINGS)})')
     every_class = [cls for classes in NODE_SETTINGS.values() for cls in classes]
-    unknown = sorted(set(merged.get(WILDCARD, {})) - _known_names(every_class))
+    unknown = sorted(set(merged.get(WILDCARD, {})) - _known_names(every_class), key=str)
     if unknown:
-        raise SettingsError(f'{WILDCARD}: unknown parameter(s) {", ".join(unknown)}')
+        raise SettingsError(f'{WILDCARD}: unknown parameter(s) {name_list(unknown)}')
 
 
 def _yaml_value(value):
@@ -326,39 +463,60 @@ def parameters_markdown():
 
 
 def load_cast(path):
-    """Read a cast plan YAML file (validated when a Trajectory is made from it)."""
-    try:
-        return _read_yaml(path, 'cast plan')
-    except SettingsError as error:
-        raise CastPlanError(str(error)) from None
+    """
+    Read a cast plan YAML file (validated when a Trajectory is made from it).
+
+    Beyond the YAML bounds, a file is refused above ``MAX_PLAN_CHARS`` bytes,
+    ``MAX_PLAN_VALUES`` values or ``MAX_SEGMENTS`` segments, and when it would take no time at
+    all (nothing to run).
+    """
+    plan = check_plan_size(_read_yaml(path, 'cast plan', MAX_PLAN_CHARS, CastPlanError,
+                                      MAX_PLAN_VALUES))
+    if takes_no_time(plan):
+        raise CastPlanError(f'cast plan {path}: it takes no time (no move, no hold): nothing '
+                            'to run')
+    return plan
 
 
 def parse_cast(text):
-    """Read a cast plan from YAML (or JSON) text, as sent on the ``cast_plan`` topic."""
-    try:
-        return _load_yaml_text(text)
-    except yaml.YAMLError as error:
-        raise CastPlanError(f'cast plan is not valid YAML: {error}') from None
+    """
+    Read a cast plan from YAML (or JSON) text, as sent on the ``cast_plan`` topic.
+
+    Beyond the YAML bounds, refused above ``MAX_PLAN_CHARS`` characters, ``MAX_PLAN_VALUES``
+    values or ``MAX_SEGMENTS`` segments.
+    """
+    return check_plan_size(load_yaml_text(text, 'cast plan', MAX_PLAN_CHARS, CastPlanError,
+                                          MAX_PLAN_VALUES))
 
 
 def main(argv=None):
     """Print the defaults file (``--defaults``) or README table (``--markdown``); check files."""
-    args = sys.argv[1:] if argv is None else argv
-    if args == ['--defaults']:
+    import argparse
+    parser = argparse.ArgumentParser(
+        prog='python -m tether_mpc.params',
+        description='Check parameter files (and --set overrides) as the nodes would read them.')
+    parser.add_argument('files', nargs='*', help='ROS 2 parameter file; later ones win')
+    parser.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                        help='override one parameter, value as YAML; repeatable')
+    parser.add_argument('--defaults', action='store_true',
+                        help='print config/tether_mpc.yaml: every parameter at its default')
+    parser.add_argument('--markdown', action='store_true', help="print the README's table")
+    args = parser.parse_args(argv)
+    if args.defaults:
         print(defaults_text(), end='')
         return 0
-    if args == ['--markdown']:
+    if args.markdown:
         print(parameters_markdown(), end='')
         return 0
     try:
-        merged = collect_parameters(args)
+        merged = collect_parameters(args.files, args.set)
         check_nodes(merged)
         for node in NODE_SETTINGS:
             node_settings(merged, node)
     except SettingsError as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
-    print('ok: ' + ', '.join(args))
+    print('ok: ' + ', '.join(args.files + [f'--set {quote(text)}' for text in args.set]))
     return 0
 
 

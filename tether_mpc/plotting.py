@@ -142,7 +142,14 @@ def main(argv=None):
     parser.add_argument('--offline', action='store_true',
                         help='overlay the offline simulation of the same cast and parameters')
     args = parser.parse_args(argv)
-    print(plot_run_folder(args.folder, args.out, args.offline, args.title))
+    try:
+        print(plot_run_folder(args.folder, args.out, args.offline, args.title))
+    except (ValueError, OSError) as error:  # settings and plan errors are ValueErrors
+        import sys
+
+        from .core.settings import shorten
+        print(f'error: {shorten(error, 200)}', file=sys.stderr)
+        return 2
     return 0
 
 

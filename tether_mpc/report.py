@@ -32,6 +32,7 @@ from pathlib import Path
 import sys
 
 from .bag import read_bag
+from .core.settings import shorten
 from .params import collect_parameters
 from .params import config_dir
 from .runs import PlanTracker
@@ -48,6 +49,15 @@ def find_bag(path):
     raise ValueError(f'{path}: no rosbag2 bag here (no metadata.yaml in it or in bag/)')
 
 
+def read_recorded(bag):
+    """Return :func:`read_bag` of ``bag``; an unreadable one raises ValueError, saying why."""
+    try:
+        return read_bag(bag)  # its metadata through the package's bounded loader first
+    except Exception as error:  # a damaged bag fails in the reader in many ways (YAML, MCAP, SQL)
+        raise ValueError(f'{bag}: not a readable bag ({type(error).__name__}: '
+                         f'{shorten(error, 120)})') from None
+
+
 def load_run(path):
     """
     Rebuild and score the first cast recorded at ``path``.
@@ -62,7 +72,7 @@ def load_run(path):
     params = [Path(path) / 'params.yaml', bag.parent / 'params.yaml']
     params = [p for p in params if p.is_file()][:1] or [config_dir() / 'tether_mpc.yaml']
     parameters = collect_parameters(params)
-    messages = read_bag(bag)
+    messages = read_recorded(bag)
     states = [topic for topic in messages if topic.endswith('cast_state')]
     if not states:
         raise ValueError(f'{bag}: no cast_state recorded, so no cast to report')
@@ -108,10 +118,15 @@ def main(argv=None):
                       else f'  {key:<22} {value}')
     from .plotting import plot_runs
     out = Path(args.out or args.runs[0])
-    out.mkdir(parents=True, exist_ok=True)
     figure = out / 'report.png'
-    plot_runs([(label, run) for label, run, _ in loaded], str(figure),
-              title=args.title or ', '.join(label for label, _, _ in loaded), error_panel=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        plot_runs([(label, run) for label, run, _ in loaded], str(figure),
+                  title=args.title or ', '.join(label for label, _, _ in loaded),
+                  error_panel=True)
+    except OSError as error:
+        print(f'error: cannot write {figure}: {error.strerror}', file=sys.stderr)
+        return 2
     print(f'figure: {figure}', file=sys.stderr if args.json else sys.stdout)
     return 0
 

@@ -25,6 +25,8 @@ import math
 
 import numpy as np
 
+from .core.cast_state import PAUSED
+from .core.cast_state import RESUMED
 from .core.dmc import DmcSettings
 from .core.metrics import summarize
 from .core.plant import PlantSettings
@@ -39,28 +41,69 @@ SIGNALS = {'depth': 'depth', 'true_depth': 'sim/true_depth', 'setpoint': 'depth_
 
 
 class PlanTracker:
-    """Follows ``cast_state`` messages: the first plan seen, its holds, when it was done."""
+    """
+    Follows ``cast_state`` messages: the first plan seen, its holds, when it was done.
+
+    The planner's times are on its steady clock; the records may be on another (a bag's are
+    the recorder's ROS time). :attr:`offset` is the records' clock minus the planner's, taken
+    from the promptest cast state (its ``time`` against when it was received), and
+    :meth:`span` and :meth:`hold_intervals` give the plan on the records' clock.
+    """
 
     def __init__(self):
         self.plan = None
         self.holds = set()
         self.done_at = None
         self.latest = {}
+        self.offset = math.inf
+        self.start = None  # the tracked cast's start, s (a resumed plan keeps it)
 
     def update(self, state, now):
-        """Take one cast state (a dict) received at ``now`` (s)."""
+        """Take one cast state (a dict) received at ``now`` (s, the records' clock)."""
         self.latest = state
+        if isinstance(state.get('time'), (int, float)):
+            self.offset = min(self.offset, now - state['time'])
         if state.get('plan', 0) < 1:
             return
         if self.plan is None:
+            if 'plan_start' not in state:
+                return  # a plan seen first while paused: wait for its times
             self.plan = state
-        if state['plan'] != self.plan['plan']:
-            return
+            self.start = state['plan_start']
+        elif state['plan'] != self.plan['plan']:
+            if self.done_at is not None or not _resumes(state, self.plan):
+                return
+            self.plan = state  # the rest of the tracked cast, after a latched hold
         if state['state'] == HOLDING:
             self.holds.add((state['hold_start'], state['hold_end']))
         if state['state'] == DONE and self.done_at is None:
             self.done_at = now
             self.plan = state
+
+    @property
+    def paused(self):
+        """Whether the tracked cast is paused by a latched safety hold."""
+        return self.plan is not None and self.latest.get('state') == PAUSED and (
+            self.latest.get('plan') == self.plan['plan'])
+
+    def _shift(self):
+        return self.offset if math.isfinite(self.offset) else 0.0
+
+    def span(self):
+        """Return the plan's ``(start, end)``, s, on the records' clock."""
+        shift = self._shift()
+        return self.start + shift, self.plan['plan_end'] + shift
+
+    def hold_intervals(self):
+        """Return the plan's holds ``[(start, end), ...]``, s, on the records' clock."""
+        shift = self._shift()
+        return [(start + shift, end + shift) for start, end in sorted(self.holds)]
+
+
+def _resumes(state, plan):
+    # The planner re-times what is left of a paused cast as a new plan, its source marked.
+    base = plan.get('source', '').removesuffix(RESUMED)
+    return state.get('source') == base + RESUMED
 
 
 class RecordedRun:
@@ -162,8 +205,7 @@ def score(records, tracker, parameters, status=None):
     if tracker.done_at is None:
         raise ValueError('the cast was not done in this recording')
     max_rate = node_settings(parameters, 'stepper_pfm')[WinchLimits].max_pulse_rate
-    run = rebuild_run(records, sorted(tracker.holds), tracker.plan['plan_start'],
-                      tracker.plan['plan_end'], max_rate)
+    run = rebuild_run(records, tracker.hold_intervals(), *tracker.span(), max_rate)
     has_truth = bool(records.get('true_depth'))
     summary = summarize(run.time, run.setpoint, run.measured_depth, run.pulse_rate,
                         run.max_pulse_rate, run.true_depth if has_truth else None,

@@ -38,6 +38,7 @@ from .core.metrics import summarize
 from .core.plant import PlantSettings
 from .core.plant import WinchPlant
 from .core.settings import SettingsError
+from .core.settings import shorten
 from .core.settings import WinchLimits
 from .core.stepper import PulseLimiter
 from .core.supervision import PlantNodeSettings
@@ -47,6 +48,9 @@ from .params import check_nodes
 from .params import collect_parameters
 from .params import load_cast
 from .params import node_settings
+
+# Longest run simulated, control periods (a day at 0.05 s; ~100 MB of signals, minutes to run).
+MAX_STEPS = 2_000_000
 
 
 @dataclass
@@ -118,7 +122,13 @@ def simulate(plan, parameters=None, controller=None, seed=None, duration=None, m
     run_time = trajectory.end_time if duration is None else float(duration)
     if not (math.isfinite(run_time) and run_time > 0.0):
         raise SettingsError(f'duration must be a positive number of seconds, got {duration!r}')
+    if run_time / period > MAX_STEPS:
+        raise SettingsError(f'a run of {run_time:g} s is {run_time / period:.3g} control periods, '
+                            f'more than the {MAX_STEPS} simulated at most')
     steps = int(math.ceil(run_time / period - 1e-9))
+    if steps < 2:
+        raise SettingsError(f'a run of {run_time:g} s is shorter than the two control periods '
+                            f'({2 * period:g} s) a run needs')
 
     time = period * np.arange(steps)
     columns = np.zeros((4, steps))  # measured, true, applied, commanded
@@ -180,7 +190,12 @@ def main(argv=None):
     run.summary['cast'] = args.cast
     if args.plot:
         from .plotting import plot_runs
-        plot_runs([(run.summary['controller'], run)], args.plot, title=args.cast)
+        try:
+            plot_runs([(run.summary['controller'], run)], args.plot, title=args.cast)
+        except (OSError, ValueError) as error:  # no such folder, not writable, unknown format
+            print(f'error: cannot write the plot {args.plot}: {shorten(error, 120)}',
+                  file=sys.stderr)
+            return 2
         run.summary['plot'] = args.plot
     if args.json:
         print(json.dumps(run.summary, sort_keys=True))

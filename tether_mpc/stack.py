@@ -182,6 +182,18 @@ class Probe:
             self.executor.spin_once(timeout_sec=0.02)
         return bool(condition())
 
+    def result(self, future, timeout=10.0):
+        """Return the result of ``future`` once done, spinning (None if it timed out)."""
+        self.spin_until(future.done, timeout)
+        return future.result() if future.done() else None
+
+    def parameter_client(self, node_name):
+        """Return an AsyncParameterClient of ``node_name`` (in the probe's namespace), ready."""
+        from rclpy.parameter_client import AsyncParameterClient
+        client = AsyncParameterClient(self.node, node_name)
+        self.spin_until(lambda: client.services_are_ready(), 20.0)
+        return client
+
     def wait_for_subscriber(self, publisher, timeout=10.0, count=1):
         return self.spin_until(lambda: publisher.get_subscription_count() >= count, timeout)
 
@@ -189,6 +201,35 @@ class Probe:
         self.executor.shutdown()
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self.context)
+
+
+SCRIPTS = Path(__file__).resolve().parents[1] / 'scripts'
+
+
+def start_cast_script(out, *args, timeout=40.0, env=None):
+    """Start scripts/run_cast.sh into ``out``; return the process once the cast has begun."""
+    script = subprocess.Popen(
+        ['bash', str(SCRIPTS / 'run_cast.sh'), '--quiet', '--out', str(out), *args],
+        env=env or ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    planner_log = Path(out) / 'logs' / 'trajectory_publisher.log'
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and script.poll() is None and 'plan 1' not in (
+            planner_log.read_text() if planner_log.exists() else ''):
+        time.sleep(0.1)
+    return script
+
+
+def run_cast_script(*args, timeout=120, env=None):
+    """Run scripts/run_cast.sh to its end; return the CompletedProcess."""
+    return subprocess.run(['bash', str(SCRIPTS / 'run_cast.sh'), '--quiet', *args],
+                          env=env or ros_env(), capture_output=True, text=True, timeout=timeout)
+
+
+def processes_of(run_folder):
+    """Return the PIDs of processes still running a stack prepared in ``run_folder``."""
+    found = subprocess.run(['pgrep', '-f', str(Path(run_folder) / 'params.yaml')],
+                           capture_output=True, text=True)
+    return [int(pid) for pid in found.stdout.split()]
 
 
 def last(rows, default=math.nan):

@@ -28,11 +28,15 @@ tether_python() {
 ensure_venv() {
     local requirements="$TETHER_ROOT/requirements/$1"
     local stamp="$TETHER_VENV/.tether_mpc-$1.sha256"
-    local wanted
+    local wanted covering
     wanted="$(cat "$TETHER_ROOT"/requirements/*.txt "$TETHER_ROOT/setup.py" | sha256sum | cut -d' ' -f1)"
-    if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$wanted" ] && [ -x "$TETHER_VENV/bin/python" ]; then
-        return 0
-    fi
+    # test.txt includes runtime.txt: a venv made for the tests serves the scripts as it is.
+    for covering in "$1" test.txt; do
+        if [ -f "$TETHER_VENV/.tether_mpc-$covering.sha256" ] && [ -x "$TETHER_VENV/bin/python" ] &&
+            [ "$(cat "$TETHER_VENV/.tether_mpc-$covering.sha256")" = "$wanted" ]; then
+            return 0
+        fi
+    done
     local python
     python="$(tether_python)" || return 1
     if [ ! -x "$TETHER_VENV/bin/python" ]; then
@@ -49,25 +53,29 @@ ensure_venv() {
     echo "$wanted" > "$stamp"
 }
 
-# How to start this package's executables: `ros2 run tether_mpc` when a sourced ROS 2 install
-# provides the package, otherwise the ones installed into the project venv (same lib/ layout).
-# Sets TETHER_MODE (ros2 or venv) and TETHER_PY (a python that imports the package).
+# Which of this package's executables to start: those of a sourced ROS 2 install when it has
+# the package (what `ros2 run tether_mpc NAME` would start), otherwise the ones installed into
+# the project venv (same lib/ layout). The executable itself, never `ros2 run`: ros2run keeps
+# Ctrl-C from its child and leaves it running when it is killed, so a script that started
+# `ros2 run` could neither stop its nodes nor tell whether they stopped.
+# Sets TETHER_MODE (ros2 or venv), TETHER_LIB (the folder of the executables) and TETHER_PY
+# (a python that imports the package).
 tether_select_executables() {
-    if command -v ros2 >/dev/null 2>&1 && ros2 pkg prefix tether_mpc >/dev/null 2>&1; then
+    local prefix
+    if command -v ros2 >/dev/null 2>&1 && prefix="$(ros2 pkg prefix tether_mpc 2>/dev/null)" &&
+        [ -n "$prefix" ]; then
         TETHER_MODE=ros2
+        TETHER_LIB="$prefix/lib/tether_mpc"
         TETHER_PY=python3
     else
         ensure_venv runtime.txt || return 1
         TETHER_MODE=venv
+        TETHER_LIB="$TETHER_VENV/lib/tether_mpc"
         TETHER_PY="$TETHER_VENV/bin/python"
     fi
 }
 
 # tether_argv NAME: set the array TETHER_ARGV to the command that starts executable NAME.
 tether_argv() {
-    if [ "$TETHER_MODE" = ros2 ]; then
-        TETHER_ARGV=(ros2 run tether_mpc "$1")
-    else
-        TETHER_ARGV=("$TETHER_VENV/lib/tether_mpc/$1")
-    fi
+    TETHER_ARGV=("$TETHER_LIB/$1")
 }

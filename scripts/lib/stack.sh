@@ -1,10 +1,16 @@
 # Start and stop the nodes of one buoy's stack as separate processes; sourced by the scripts
-# after env.sh. The caller sets STACK_OUT (run folder) and STACK_NAMESPACE (may be empty).
+# after env.sh. The caller sets STACK_OUT (run folder) and STACK_NAMESPACE (may be empty);
+# optional inputs: STACK_RECORD (1: run the recorder, default), STACK_MONITOR (1: cast_monitor
+# listens too), STACK_EMULATE (1: the firmware emulator's boards instead of sim_plant),
+# STACK_BAG (the recording's folder). Functions return non-zero on failure; none exits.
 # shellcheck shell=bash
 
 STACK_NODES=(sim_plant stepper_pfm depth_sensor dmc_controller trajectory_publisher)
 declare -A STACK_PIDS=()
 STACK_ARGS=() STACK_NAMESPACE="" STACK_OUT=""
+# Every process this script starts exits (safely: the stepper stops its motor) when the script
+# is gone, even after a kill -9 of the script: nothing runs a cast with nobody watching.
+export TETHER_EXIT_WITH_PARENT=1
 
 # stack_common_option ARGS...: take one of the options every stack script has (--params,
 # --set, --namespace, --out) from the front of ARGS; sets STACK_SHIFT to the words it took
@@ -23,16 +29,17 @@ stack_common_option() {
 # stack_out_folder DEFAULT: make STACK_OUT (DEFAULT if unset) and turn it into an absolute path.
 stack_out_folder() {
     STACK_OUT="${STACK_OUT:-$1}"
-    mkdir -p "$STACK_OUT"
+    mkdir -p "$STACK_OUT" || return 1
     STACK_OUT="$(cd "$STACK_OUT" && pwd)"
 }
 
 # stack_prepare ARGS...: check and write STACK_OUT/params.yaml (python -m tether_mpc.stack
 # arguments, after STACK_ARGS); sets STACK_DURATION (the cast's length, s) and STACK_BAG (default
-# STACK_OUT/bag). Exits 2 on bad input, before anything starts.
+# STACK_OUT/bag). Returns 2 on bad input (1 when the executables cannot be had), before
+# anything starts.
 stack_prepare() {
     mkdir -p "$STACK_OUT/logs"
-    tether_select_executables || exit 1
+    tether_select_executables || return 1
     # The cast starts once the controller, the recorder and the monitor listen (as many as run).
     local listeners=$(( 1 + ${STACK_RECORD:-1} + ${STACK_MONITOR:-0} ))
     STACK_BAG="${STACK_BAG:-$STACK_OUT/bag}"
@@ -48,21 +55,29 @@ stack_prepare() {
     fi
     STACK_DURATION="$("$TETHER_PY" -m tether_mpc.stack --out "$STACK_OUT" "${STACK_ARGS[@]}" "$@" \
         --set "trajectory_publisher.wait_for_subscribers=$listeners" \
-        --set "recorder.output=$STACK_BAG" "${boards[@]}")" || exit 2
+        --set "recorder.output=$STACK_BAG" "${boards[@]}")" || return 2
     STACK_ROS_ARGS=(--ros-args --params-file "$STACK_OUT/params.yaml")
     if [ -n "${STACK_NAMESPACE:-}" ]; then
         STACK_ROS_ARGS+=(-r "__ns:=/${STACK_NAMESPACE#/}")
     fi
 }
 
-# stack_start NAME [ARGS...]: start one executable in its own session (a Ctrl-C at the
-# terminal reaches only the script, which stops the nodes in a safe order).
+# stack_spawn NAME COMMAND...: start COMMAND in a session (and process group) of its own, its
+# output in STACK_OUT/logs/NAME.log; a Ctrl-C at the terminal reaches only the script, which
+# stops the nodes in a safe order.
+stack_spawn() {
+    local name="$1"; shift
+    : >"$STACK_OUT/logs/$name.log"  # there before anyone follows it
+    setsid "$@" >>"$STACK_OUT/logs/$name.log" 2>&1 &
+    STACK_PIDS[$name]=$!
+}
+
+# stack_start NAME [ARGS...]: start this package's executable NAME.
 stack_start() {
     local name="$1"; shift
     tether_argv "$name"
-    setsid "${TETHER_ARGV[@]}" "$@" >"$STACK_OUT/logs/$name.log" 2>&1 &
-    STACK_PIDS[$name]=$!
-    echo "started $name (pid $!): ${TETHER_ARGV[*]} $*"
+    stack_spawn "$name" "${TETHER_ARGV[@]}" "$@"
+    echo "started $name (pid ${STACK_PIDS[$name]}): ${TETHER_ARGV[*]} $*"
 }
 
 # stack_start_nodes: the recorder first (into STACK_BAG, replaced; none if STACK_RECORD=0), so
@@ -77,59 +92,82 @@ stack_start_nodes() {
         sleep 0.5  # the recorder's subscriptions exist before the first message is sent
     fi
     if [ "${STACK_EMULATE:-0}" = 1 ]; then
-        setsid "$TETHER_PY" -m tether_mpc.emulator --params "$STACK_OUT/params.yaml" \
-            --stepper "$STACK_OUT/dev/stepper" --sensor "$STACK_OUT/dev/sensor" \
-            >"$STACK_OUT/logs/emulator.log" 2>&1 &
-        STACK_PIDS[emulator]=$!
-        echo "started the board emulator (pid $!): $STACK_OUT/dev/stepper, $STACK_OUT/dev/sensor"
+        stack_spawn emulator "$TETHER_PY" -m tether_mpc.emulator \
+            --params "$STACK_OUT/params.yaml" \
+            --stepper "$STACK_OUT/dev/stepper" --sensor "$STACK_OUT/dev/sensor"
+        echo "started the board emulator (pid ${STACK_PIDS[emulator]}): $STACK_OUT/dev/stepper," \
+            "$STACK_OUT/dev/sensor"
     fi
     for name in "${STACK_NODES[@]}"; do
         [ -n "$name" ] && stack_start "$name" "${STACK_ROS_ARGS[@]}"
     done
 }
 
-# stack_stop NAME...: SIGINT each, wait up to 5 s, then SIGKILL what is left.
+# stack_alive NAME: true while any process of NAME's process group runs (a launcher's child
+# counts, even when the launcher is gone).
+stack_alive() {
+    local pid="${STACK_PIDS[$1]:-}"
+    [ -n "$pid" ] && { kill -0 -- "-$pid" 2>/dev/null || kill -0 "$pid" 2>/dev/null; }
+}
+
+# stack_signal SIGNAL NAME: send SIGNAL to NAME's whole process group.
+stack_signal() {
+    local pid="${STACK_PIDS[$2]:-}"
+    [ -n "$pid" ] || return 0
+    kill "-$1" -- "-$pid" 2>/dev/null || kill "-$1" "$pid" 2>/dev/null || true
+}
+
+# stack_stop NAME...: SIGINT each process group, wait up to 5 s, then SIGKILL what is left.
+# Returns non-zero (and says so) if anything still runs after that.
 stack_stop() {
-    local name pid left
-    for name in "$@"; do
-        pid="${STACK_PIDS[$name]:-}"
-        if [ -n "$pid" ]; then kill -INT "$pid" 2>/dev/null || true; fi
-    done
+    local name left status=0
+    for name in "$@"; do stack_signal INT "$name"; done
     for _ in $(seq 50); do
         left=0
         for name in "$@"; do
-            pid="${STACK_PIDS[$name]:-}"
-            if [ -n "$pid" ] && kill -0 "$pid" 2>/dev/null; then left=1; fi
+            if stack_alive "$name"; then left=1; fi
         done
         [ "$left" = 0 ] && break
         sleep 0.1
     done
     for name in "$@"; do
-        pid="${STACK_PIDS[$name]:-}"
-        [ -n "$pid" ] || continue
-        if kill -0 "$pid" 2>/dev/null; then
+        [ -n "${STACK_PIDS[$name]:-}" ] || continue
+        if stack_alive "$name"; then
             echo "$name did not stop: killing it" >&2
-            kill -KILL "$pid" 2>/dev/null || true
+            stack_signal KILL "$name"
+            for _ in $(seq 20); do stack_alive "$name" || break; sleep 0.1; done
         fi
-        wait "$pid" 2>/dev/null || true
-        unset "STACK_PIDS[$name]"
+        wait "${STACK_PIDS[$name]}" 2>/dev/null || true
+        if stack_alive "$name"; then
+            echo "$name (process group ${STACK_PIDS[$name]}) is STILL RUNNING" >&2
+            status=1
+        else
+            unset "STACK_PIDS[$name]"
+        fi
     done
+    return "$status"
 }
 
-# The motor first, then the other nodes, then the recorder (it records the stop) and the
-# emulated boards (hardware outlives the nodes that talk to it).
+# stack_stop_all: the motor first, then the other nodes, then the recorder (it records the
+# stop) and the emulated boards (hardware outlives the nodes that talk to it). Says "all nodes
+# stopped" only when nothing it started still runs; returns non-zero otherwise.
 stack_stop_all() {
-    local name others=()
+    local name others=() status=0
     # Nothing may cut the stop short: not a failing echo (a reader gone), not errexit.
     set +e
     trap - INT TERM
-    stack_stop stepper_pfm
+    stack_stop stepper_pfm || status=1
     for name in "${!STACK_PIDS[@]}"; do
-        case "$name" in recorder|emulator) ;; *) others+=("$name") ;; esac
+        case "$name" in stepper_pfm|recorder|emulator) ;; *) others+=("$name") ;; esac
     done
-    [ "${#others[@]}" = 0 ] || stack_stop "${others[@]}"
-    stack_stop recorder emulator
-    echo "all nodes stopped"
+    if [ "${#others[@]}" -gt 0 ]; then stack_stop "${others[@]}" || status=1; fi
+    stack_stop recorder emulator || status=1
+    if [ "$status" = 0 ]; then
+        echo "all nodes stopped"
+    else
+        echo "NOT all nodes stopped: see above" >&2
+    fi
+    return "$status"
 }
 
 # stack_trap_interrupt: on Ctrl-C or SIGTERM, stop everything (motor first) and exit 130.
@@ -138,22 +176,55 @@ stack_trap_interrupt() {
     trap 'echo "interrupted: stopping the motor first" >&2; stack_stop_all; exit 130' INT TERM
 }
 
-# stack_running: true while every node of the stack is alive; names the first dead one.
+# stack_exit_text STATUS: how a process ended, in words.
+stack_exit_text() {
+    if [ "$1" -gt 128 ]; then
+        echo "was killed by signal $(( $1 - 128 )) ($(kill -l "$(( $1 - 128 ))" 2>/dev/null))"
+    else
+        echo "exited with status $1"
+    fi
+}
+
+# stack_running [EXCEPT]: true while every process started (but EXCEPT) is alive. Otherwise
+# sets STACK_DEAD to the first that is not and STACK_DEATH to how it ended, forgets it, and
+# returns 1.
 stack_running() {
-    local name
-    for name in "${STACK_NODES[@]}"; do
-        [ -n "$name" ] || continue
+    local name status
+    for name in "${!STACK_PIDS[@]}"; do
+        [ "$name" != "${1:-}" ] || continue
         if ! kill -0 "${STACK_PIDS[$name]}" 2>/dev/null; then
+            status=0
+            wait "${STACK_PIDS[$name]}" 2>/dev/null || status=$?
             STACK_DEAD="$name"
+            STACK_DEATH="$(stack_exit_text "$status")"
+            unset "STACK_PIDS[$name]"
             return 1
         fi
     done
 }
 
+# stack_watch TOOL: wait for TOOL (started with stack_start) to end while every other process
+# runs. Returns 0 with STACK_STATUS set to TOOL's exit status; if another process ends first,
+# says which and how and returns 1 (TOOL still runs: stack_stop_all ends it).
+stack_watch() {
+    local tool="$1"
+    while kill -0 "${STACK_PIDS[$tool]}" 2>/dev/null; do
+        if ! stack_running "$tool"; then
+            echo "$STACK_DEAD $STACK_DEATH while $tool was running: stopping the motor and" \
+                "the rest (see $STACK_OUT/logs/$STACK_DEAD.log)" >&2
+            return 1
+        fi
+        sleep 0.2
+    done
+    STACK_STATUS=0
+    wait "${STACK_PIDS[$tool]}" || STACK_STATUS=$?
+    unset "STACK_PIDS[$tool]"
+}
+
 # stack_report_failures: print the log head of any node that failed; false if one did.
 stack_report_failures() {
     local name failed=0
-    for name in "${STACK_NODES[@]}"; do
+    for name in "${STACK_NODES[@]}" recorder; do
         [ -n "$name" ] || continue
         if grep -q "FATAL\|Traceback" "$STACK_OUT/logs/$name.log" 2>/dev/null; then
             echo "$name failed: see $STACK_OUT/logs/$name.log" >&2

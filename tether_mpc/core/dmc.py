@@ -50,6 +50,9 @@ from .step_response import StepResponse
 
 PAPER = 'paper'
 DMC = 'dmc'
+# Only the ratio of the two weights shapes the moves; outside this range the offline sweep
+# (test_dmc.py) sees chatter (below) or a lagging winch (above).
+MOVE_WEIGHT_RATIO = (5.0e-4, 0.05)
 
 
 @dataclass(frozen=True)
@@ -71,22 +74,29 @@ class DmcSettings(Settings):
                                high=10.0)
     error_weight: float = setting(
         1.0, '1/m^2', 'Weight on the mean squared tracking error over the horizon (dmc mode)',
-        low=1.0e-6, high=1.0e6, runtime=True)
+        low=0.1, high=10.0, runtime=True)
     move_weight: float = setting(
         0.005, 's^2/m^2', 'Weight on squared changes of commanded speed (move suppression, '
-        'dmc mode)', low=0.0, high=1.0e9, runtime=True)
+        'dmc mode); move_weight / error_weight must lie in 5e-4 .. 0.05', low=5.0e-4,
+        high=0.05, runtime=True)
     noise_std: float = setting(
         0.005, 'm', 'Expected depth measurement noise (sets the estimator gains, dmc mode)',
-        low=1.0e-6, high=1.0, runtime=True)
+        low=1.0e-6, high=0.05, runtime=True)
     disturbance_accel: float = setting(
         0.05, 'm/s^2', 'How fast unmodelled payload speed may change: currents, gain error '
-        '(sets the estimator gains, dmc mode)', low=1.0e-6, high=100.0, runtime=True)
+        '(sets the estimator gains, dmc mode)', low=1.0e-6, high=0.5, runtime=True)
     jump_sigmas: float = setting(
         4.0, 'noise std', 'An innovation larger than this many noise_std is taken whole as a '
         'sudden displacement instead of being filtered; 0 turns it off (dmc mode)', low=0.0,
         high=100.0, runtime=True)
 
     def check(self):
+        ratio = self.move_weight / self.error_weight
+        low, high = MOVE_WEIGHT_RATIO
+        if not low * (1.0 - 1e-9) <= ratio <= high * (1.0 + 1e-9):  # the ends, free of rounding
+            raise SettingsError(
+                f'move_weight / error_weight is {ratio:.3g}; it must lie in {low:g} .. '
+                f'{high:g} (below, the moves chatter; above, the winch lags the setpoint)')
         if self.control_horizon > self.prediction_horizon:
             raise SettingsError(
                 f'control_horizon ({self.control_horizon}) must not exceed prediction_horizon '

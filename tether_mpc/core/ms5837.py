@@ -24,15 +24,18 @@ CRC-4 in the top nibble of word 0, checked before any conversion.
 
 from dataclasses import dataclass
 import math
+import re
 
 from .settings import setting
 from .settings import Settings
+from .settings import SettingsError
 
 FRESH_WATER_DENSITY = 997.0   # kg/m^3
 SEA_WATER_DENSITY = 1029.0    # kg/m^3
 STANDARD_ATMOSPHERE = 101325.0  # Pa
 STANDARD_GRAVITY = 9.80665    # m/s^2
 RAW_MAX = 2 ** 24 - 1         # D1 and D2 are 24-bit
+_FRAME_ID = re.compile(r'^[A-Za-z_/][A-Za-z0-9_/]{0,63}$')
 
 
 class SensorError(ValueError):
@@ -139,6 +142,15 @@ class DepthSettings(Settings):
     surface_pressure: float = setting(
         STANDARD_ATMOSPHERE, 'Pa', 'Pressure at the surface (atmospheric); set by a tare',
         low=50000.0, high=120000.0, runtime=True)
+    sensor_frame: str = setting(
+        'payload', '', 'Frame id stamped on the pressure messages: where the sensor is')
+
+    def check(self):
+        """Refuse a frame id that is not a ROS frame name."""
+        if not _FRAME_ID.match(self.sensor_frame):
+            raise SettingsError(f'sensor_frame: {self.sensor_frame[:40]!r} is not a frame name '
+                                '(letters, digits, _ and /, at most 64, not starting with a '
+                                'digit)')
 
 
 class DepthConverter:

@@ -16,16 +16,20 @@
 The serial line protocol between the nodes and the two boards (version 1, ``TM1``).
 
 Every line is ASCII: ``TM1,<seq>,<VERB>[,<field>...]*<XX>`` and a newline, where ``<seq>`` is
-a counter (0..65535) the sender increments, and ``<XX>`` is the XOR of every byte before the
-``*``, as two upper-case hex digits (NMEA style). A line longer than :data:`MAX_LINE` bytes, a
-bad checksum, another version or a field that does not parse is refused with
-:class:`ProtocolError`, whose message says which. See ``docs/serial_protocol.md``.
+a counter (0..65535, at most five decimal digits) the sender increments, and ``<XX>`` is the
+XOR of every byte before the ``*``, as two upper-case hex digits (NMEA style). A line longer
+than :data:`MAX_LINE` bytes, a checksum that is wrong or not two upper-case hex digits, another
+version, a sequence number out of range or a field that does not parse is refused with
+:class:`ProtocolError`, whose message says which. The nodes and the emulator's boards share
+this one parser. See ``docs/serial_protocol.md``.
 """
 
 from dataclasses import dataclass
 
 VERSION = 'TM1'
 MAX_LINE = 120  # bytes, newline excluded
+MAX_SEQ = 65535  # the sequence number wraps to 0 after this
+_HEX_DIGITS = frozenset('0123456789ABCDEF')  # upper case only, as the spec says
 
 
 class ProtocolError(ValueError):
@@ -56,7 +60,7 @@ def _text(value):
 
 def encode(seq, verb, *fields):
     """Return the line (bytes, newline included) for a message."""
-    body = ','.join([VERSION, str(int(seq) % 65536), verb] + [_text(f) for f in fields])
+    body = ','.join([VERSION, str(int(seq) % (MAX_SEQ + 1)), verb] + [_text(f) for f in fields])
     line = f'{body}*{checksum(body):02X}\n'.encode('ascii')
     if len(line) - 1 > MAX_LINE:
         raise ProtocolError(f'line too long ({len(line) - 1} bytes, at most {MAX_LINE})')
@@ -70,7 +74,8 @@ def decode(line):
     Raises
     ------
     ProtocolError
-        Not ASCII, too long, no checksum, bad checksum, another version, bad sequence.
+        Not ASCII, too long, no checksum, a checksum that is wrong or not upper-case hex,
+        another version, a sequence number that is not 0..65535.
 
     """
     data = line.rstrip(b'\r\n') if isinstance(line, bytes) else line.rstrip('\r\n').encode()
@@ -83,10 +88,9 @@ def decode(line):
     body, star, given = text.rpartition('*')
     if not star or len(given) != 2:
         raise ProtocolError(f'truncated or garbled line (no checksum): {text[:40]!r}')
-    try:
-        expected = int(given, 16)
-    except ValueError:
-        raise ProtocolError(f'garbled checksum {given!r}') from None
+    if not set(given) <= _HEX_DIGITS:  # int(, 16) would also take 'ab', '+1', ' 1'
+        raise ProtocolError(f'garbled checksum {given!r} (two upper-case hex digits)')
+    expected = int(given, 16)
     if checksum(body) != expected:
         raise ProtocolError(f'bad checksum {given} (computed {checksum(body):02X})')
     parts = body.split(',')
@@ -94,6 +98,8 @@ def decode(line):
         raise ProtocolError(f'protocol version {parts[0]!r}, this side speaks {VERSION}')
     if len(parts) < 3 or not parts[1].isdigit() or not parts[2]:
         raise ProtocolError(f'malformed line {body[:40]!r}: expected TM1,<seq>,<VERB>,...')
+    if len(parts[1]) > len(str(MAX_SEQ)) or int(parts[1]) > MAX_SEQ:
+        raise ProtocolError(f'sequence number {parts[1][:12]} out of range 0..{MAX_SEQ}')
     return Message(int(parts[1]), parts[2], tuple(parts[3:]))
 
 
@@ -133,5 +139,5 @@ class Sequence:
 
     def advance(self):
         """Return the next sequence number."""
-        self.value = (self.value + 1) % 65536
+        self.value = (self.value + 1) % (MAX_SEQ + 1)
         return self.value

@@ -17,16 +17,22 @@ The winch's safety layer: the last word on every pulse rate before it reaches th
 
 :class:`SafetyGuard` holds whatever the controller asks against what is known of the payload,
 in this order: an operator stop (latched until released), a stall or slack (pulses sent
-while the depth does not follow; latched), a move that overran its plan (latched), a depth
-reading that is missing or stale (until it returns), and the depth envelope (no reeling in
-above ``surface_margin``, no paying out below ``max_depth``). Latched stops are released by
-the operator; the others end by themselves when the cause is gone.
+while the depth does not follow; latched), a move that overran its plan (latched), an input
+that more than one publisher sends (until only one does), the cable paid out at its limit
+(counted from the pulses, so no wrong depth can move it; no paying out), a depth reading that
+is missing or stale (until it returns), and the depth envelope (no reeling in above
+``surface_margin``, no paying out below ``max_depth``). Latched stops are released by the
+operator; the others end by themselves when the cause is gone.
 """
 
 from dataclasses import dataclass
+import math
+
+import numpy as np
 
 from .settings import setting
 from .settings import Settings
+from .supervision import PublisherSettings
 
 OPERATOR = 'operator stop'
 STALL = 'stall or slack'
@@ -34,7 +40,19 @@ OVERRUN = 'move overran'
 NO_DEPTH = 'no depth'
 SURFACE = 'at the surface margin'
 BOTTOM = 'at the maximum depth'
-LATCHED = (OPERATOR, STALL, OVERRUN)
+CABLE = 'at the cable-out limit'
+BOARD = 'stepper board disagrees'  # it reports a rate other than the one commanded
+# Depths no pressure reading can give: above the surface by more than a vacuum's worth of
+# water (12 m at the settings' extremes), or deeper than the deepest ocean.
+PLAUSIBLE_DEPTH = (-20.0, 12000.0)
+# A setpoint may lie this far outside the envelope: a plan starts from where the payload is,
+# which noise (or a payload already past an edge) can put outside.
+PREVIEW_MARGIN = 0.5   # m
+_PERIOD = PublisherSettings.specs()['publish_period'][1]
+# The planner's own extremes: its longest preview at its shortest period.
+PREVIEW_SPACING = (_PERIOD.low, _PERIOD.high)
+MAX_PREVIEW_LENGTH = math.ceil(PublisherSettings.specs()['preview_time'][1].high
+                               / _PERIOD.low) + 1
 
 
 @dataclass(frozen=True)
@@ -59,11 +77,72 @@ class SafetySettings(Settings):
     overrun_time: float = setting(
         10.0, 's', 'Not arrived this long after the planned end of a move stops the motor',
         low=0.1, high=3600.0, runtime=True)
+    max_cable_out: float = setting(
+        0.0, 'm', 'Most cable the winch may pay out, counted from the pulses on top of '
+        'initial_cable_out (depth never exceeds cable out, so no wrong depth moves this line); '
+        '0 uses max_depth', low=0.0, high=11000.0)
+
+
+def check_depth(depth):
+    """Return ``depth`` (m) as a float; raise ValueError if no depth sensor could read it."""
+    if isinstance(depth, bool) or not isinstance(depth, (int, float)):
+        raise ValueError(f'depth must be a number, got {type(depth).__name__}')
+    low, high = PLAUSIBLE_DEPTH
+    if not low <= depth <= high:  # also refuses NaN
+        raise ValueError(f'depth {depth!r:.40} m is not a plausible reading ({low:g} .. '
+                         f'{high:g} m)')
+    return float(depth)
+
+
+def check_preview(values, spacing, envelope):
+    """
+    Return a setpoint preview's values (m) as an array; raise ValueError if it is not one.
+
+    Parameters
+    ----------
+    values : sequence of float
+        The setpoints, m.
+    spacing : float
+        Time between them, s.
+    envelope : DepthEnvelope
+        The depths a setpoint may ask for (plus :data:`PREVIEW_MARGIN`).
+
+    """
+    low, high = PREVIEW_SPACING
+    if not low <= spacing <= high:
+        raise ValueError(f'preview spacing {spacing!r:.40} s is outside {low:g} .. {high:g} s')
+    if not 2 <= len(values) <= MAX_PREVIEW_LENGTH:
+        raise ValueError(f'preview of {len(values)} setpoints: 2 .. {MAX_PREVIEW_LENGTH} '
+                         'expected')
+    depths = np.asarray(values, dtype=float)
+    if not np.all(np.isfinite(depths)):
+        raise ValueError('preview setpoints must be finite')
+    low = min(envelope.surface_margin, 0.0) - PREVIEW_MARGIN
+    high = envelope.max_depth + PREVIEW_MARGIN
+    if depths.min() < low or depths.max() > high:
+        raise ValueError(f'preview setpoints {depths.min():.6g} .. {depths.max():.6g} m are '
+                         f'outside {low:g} .. {high:g} m')
+    return depths
+
+
+def contested_reason(publishers):
+    """
+    Return the hold reason for inputs more than one node publishes, or None.
+
+    Parameters
+    ----------
+    publishers : dict
+        ``{topic: [publishing node names]}`` of the inputs the winch obeys.
+
+    """
+    shared = [f'{topic} ({", ".join(sorted(names))})'
+              for topic, names in sorted(publishers.items()) if len(names) > 1]
+    return 'more than one publisher of ' + '; '.join(shared) if shared else None
 
 
 class SafetyGuard:
     """
-    Limits commanded pulse rates to what is safe.
+    Limits commanded pulse rates to what is safe, and counts the cable paid out.
 
     Parameters
     ----------
@@ -72,23 +151,72 @@ class SafetyGuard:
         ``surface_margin`` and ``max_depth``.
     depth_per_pulse : float
         Nominal payload travel per pulse, m (for the stall check).
+    cable_per_pulse : float, optional
+        Cable paid out per pulse, m (the drum geometry); ``depth_per_pulse`` if not given.
+    initial_cable_out : float, optional
+        Cable out at the start, m, counted from the surface like the depth.
 
     """
 
-    def __init__(self, settings, envelope, depth_per_pulse):
+    def __init__(self, settings, envelope, depth_per_pulse, cable_per_pulse=None,
+                 initial_cable_out=0.0):
         self.settings = settings
         self.envelope = envelope
         self.depth_per_pulse = float(depth_per_pulse)
-        self.latched = None
+        self.cable_per_pulse = float(depth_per_pulse if cable_per_pulse is None
+                                     else cable_per_pulse)
+        self.initial_cable_out = float(initial_cable_out)
+        self.latches = []           # latched stops, in the order they came
+        self.holding = ()           # every reason the last limited command was held for
+        self.contested = None       # reason: an input with more than one publisher
         self._depth = None          # (time, depth) of the last reading
         self._window = []           # (time, depth, pulses sent so far)
         self._pulses = 0.0
         self._target = None         # (target depth, planned arrival time)
 
+    @property
+    def latched(self):
+        """Return the first latched stop still in place, or None."""
+        return self.latches[0] if self.latches else None
+
+    @property
+    def cable_out(self):
+        """Return the cable paid out, m, counted from the pulses applied."""
+        return self.initial_cable_out + self._pulses * self.cable_per_pulse
+
+    @property
+    def max_cable_out(self):
+        """Return the cable-out limit, m (``max_cable_out``, or ``max_depth`` for 0)."""
+        return self.settings.max_cable_out or self.envelope.max_depth
+
+    @property
+    def stopped(self):
+        """Return whether the motor is held whatever is commanded (not only one way)."""
+        return bool(self.latches or self.contested or NO_DEPTH in self.holding)
+
     def operator_stop(self, stop):
-        """Latch (True) or release (False) the operator stop; release clears every latch."""
-        self.latched = OPERATOR if stop else None
+        """
+        Latch (True) or release (False) the operator stop; return the latches released.
+
+        A release clears every latch. The stall window starts again, and the overrun check
+        waits for a fresh plan (the old plan's arrival time has passed while stopped).
+        """
+        if stop:
+            self.latch(OPERATOR)
+            return []
+        released, self.latches = self.latches, []
         self._window.clear()
+        self._target = None
+        return released
+
+    def latch(self, reason):
+        """Stop the motor for ``reason`` (text) until the operator releases it."""
+        if reason not in self.latches:
+            self.latches.append(reason)
+
+    def contest(self, reason):
+        """Hold the motor for ``reason`` (an input with more than one publisher); None: end."""
+        self.contested = reason
 
     def depth(self, now, depth):
         """Take a depth reading (m) at ``now`` (s)."""
@@ -103,28 +231,35 @@ class SafetyGuard:
                                                           float(arrival_time))
 
     def applied(self, rate, dt):
-        """Account ``rate`` (Hz, signed) applied for ``dt`` s (for the stall check)."""
-        self._pulses += rate * dt
+        """Account ``rate`` (Hz, signed) applied for ``dt`` s (cable out, stall check)."""
+        if math.isfinite(rate) and math.isfinite(dt):
+            self._pulses += rate * dt
 
     def limit(self, now, rate):
         """
         Return ``(allowed_rate, reason)`` for a commanded ``rate`` (Hz, positive down).
 
-        ``reason`` is None when the command passes unchanged.
+        ``reason`` is None when the command passes unchanged; every reason that holds it is
+        in :attr:`holding`, the first one first.
         """
-        s = self.settings
-        if self.latched is None:
-            self.latched = self._stalled() or self._overran(now)
-        if self.latched:
-            return 0.0, self.latched
-        if self._depth is None or now - self._depth[0] > s.depth_timeout:
-            return 0.0, NO_DEPTH
+        for latch in (self._stalled(), self._overran(now)):
+            if latch is not None:
+                self.latch(latch)
+        self.holding = tuple(self.latches) + self._holds(now, rate)
+        return (0.0, self.holding[0]) if self.holding else (rate, None)
+
+    def _holds(self, now, rate):
+        holds = [] if self.contested is None else [self.contested]
+        if rate > 0.0 and self.cable_out >= self.max_cable_out:
+            holds.append(CABLE)
+        if self._depth is None or now - self._depth[0] > self.settings.depth_timeout:
+            return tuple(holds + [NO_DEPTH])
         depth = self._depth[1]
         if rate < 0.0 and depth <= self.envelope.surface_margin:
-            return 0.0, SURFACE
+            holds.append(SURFACE)
         if rate > 0.0 and depth >= self.envelope.max_depth:
-            return 0.0, BOTTOM
-        return rate, None
+            holds.append(BOTTOM)
+        return tuple(holds)
 
     def _stalled(self):
         s = self.settings

@@ -26,10 +26,47 @@ from dataclasses import field
 from dataclasses import fields
 from dataclasses import replace
 import math
+import reprlib
+
+# Characters of a value an error message quotes: a refusal stays one short line, however large
+# the value (a 330-digit number, a nest of YAML aliases).
+QUOTE_LIMIT = 60
+_QUOTER = reprlib.Repr()
+_QUOTER.maxlevel = 3
+_QUOTER.maxlist = _QUOTER.maxtuple = _QUOTER.maxdict = _QUOTER.maxset = 4
+_QUOTER.maxstring = _QUOTER.maxother = QUOTE_LIMIT
+_QUOTER.maxlong = 24
 
 
 class SettingsError(ValueError):
     """A setting has a value outside what it allows."""
+
+
+def shorten(text, limit=QUOTE_LIMIT):
+    """Return ``text`` on one line, cut to at most ``limit`` characters (marked with ...)."""
+    text = ' '.join(str(text).split())
+    return text if len(text) <= limit else text[:limit - 3] + '...'
+
+
+def quote(value, limit=QUOTE_LIMIT):
+    """
+    Return a short ``repr`` of ``value`` for an error message.
+
+    The work and the text are bounded (nested and long values are elided), so that quoting a
+    hostile value can neither flood a log nor take long.
+    """
+    try:
+        text = _QUOTER.repr(value)
+    except ValueError:  # an integer too long for Python to print
+        text = f'<{type(value).__name__}>'
+    return shorten(text, limit)
+
+
+def name_list(names, limit=8):
+    """Return ``names`` joined by commas, each shortened, at most ``limit`` of them."""
+    names = list(names)
+    shown = ', '.join(shorten(name, 40) for name in names[:limit])
+    return shown + (f', ... ({len(names) - limit} more)' if len(names) > limit else '')
 
 
 @dataclass(frozen=True)
@@ -91,11 +128,14 @@ def finite_number(name, value, error=None):
     """
     error = error or SettingsError
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise error(f'{name}: expected a number, got {value!r}')
-    value = float(value)
-    if not math.isfinite(value):
-        raise error(f'{name}: must be finite, got {value!r}')
-    return value
+        raise error(f'{name}: expected a number, got {quote(value)}')
+    try:
+        number = float(value)
+    except OverflowError:  # an integer beyond the float range
+        raise error(f'{name}: {quote(value)} is too large a number') from None
+    if not math.isfinite(number):
+        raise error(f'{name}: must be finite, got {quote(value)}')
+    return number
 
 
 def _coerce(name, value, default):
@@ -103,22 +143,22 @@ def _coerce(name, value, default):
     if isinstance(default, bool):
         if isinstance(value, bool):
             return value
-        raise SettingsError(f'{name}: expected true or false, got {value!r}')
+        raise SettingsError(f'{name}: expected true or false, got {quote(value)}')
     if isinstance(default, int):
         if isinstance(value, bool) or not isinstance(value, int):
             if isinstance(value, float) and value.is_integer():
                 return int(value)
-            raise SettingsError(f'{name}: expected a whole number, got {value!r}')
+            raise SettingsError(f'{name}: expected a whole number, got {quote(value)}')
         return value
     if isinstance(default, float):
         return finite_number(name, value)
     if isinstance(default, str):
         if not isinstance(value, str):
-            raise SettingsError(f'{name}: expected text, got {value!r}')
+            raise SettingsError(f'{name}: expected text, got {quote(value)}')
         return value
     if isinstance(default, tuple):
         if isinstance(value, (str, bytes)) or not hasattr(value, '__iter__'):
-            raise SettingsError(f'{name}: expected a list of numbers, got {value!r}')
+            raise SettingsError(f'{name}: expected a list of numbers, got {quote(value)}')
         return tuple(_coerce(f'{name}[{i}]', v, 0.0) for i, v in enumerate(value))
     raise TypeError(f'{name}: unsupported setting type {type(default).__name__}')
 
@@ -126,15 +166,16 @@ def _coerce(name, value, default):
 def _check_range(name, value, spec):
     if spec.choices and value not in spec.choices:
         raise SettingsError(
-            f'{name}: {value!r} is not one of {", ".join(spec.choices)}')
+            f'{name}: {quote(value)} is not one of {", ".join(spec.choices)}')
     values = value if isinstance(value, tuple) else (value,)
+    unit = f' {spec.unit}' if spec.unit else ''
     for v in values:
         if isinstance(v, (bool, str)):
             continue
         if spec.low is not None and v < spec.low:
-            raise SettingsError(f'{name}: {v!r} {spec.unit} is below the minimum {spec.low}')
+            raise SettingsError(f'{name}: {quote(v)}{unit} is below the minimum {spec.low}')
         if spec.high is not None and v > spec.high:
-            raise SettingsError(f'{name}: {v!r} {spec.unit} is above the maximum {spec.high}')
+            raise SettingsError(f'{name}: {quote(v)}{unit} is above the maximum {spec.high}')
 
 
 class Settings:
@@ -181,10 +222,10 @@ class Settings:
 
         """
         known = cls.specs()
-        unknown = sorted(set(values) - set(known))
+        unknown = sorted(set(values) - set(known), key=str)
         if strict and unknown:
             raise SettingsError(
-                f'unknown setting(s) for {cls.__name__}: {", ".join(unknown)}')
+                f'unknown setting(s) for {cls.__name__}: {name_list(unknown)}')
         return cls(**{k: v for k, v in values.items() if k in known})
 
     def replaced(self, **changes):
@@ -242,5 +283,6 @@ class DepthEnvelope(Settings):
 
     def check(self):
         if self.surface_margin >= self.max_depth:
-            raise SettingsError(f'surface_margin ({self.surface_margin} m) must be above '
-                                f'max_depth ({self.max_depth} m)')
+            raise SettingsError(f'surface_margin ({self.surface_margin} m) must be less than '
+                                f'max_depth ({self.max_depth} m): the shallowest depth the '
+                                'winch may reel in to lies above the deepest')

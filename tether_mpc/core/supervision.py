@@ -54,6 +54,19 @@ class SensorCheckSettings(Settings):
         'at start)')
     tare_samples: int = setting(20, 'samples', 'Readings averaged for a surface tare', low=1,
                                 high=10000, runtime=True)
+    tare_max_cable_out: float = setting(
+        0.3, 'm', 'A tare is refused when winch/cable_out is more than this: the payload '
+        'cannot be deeper than the cable paid out, so only then is it known to be at the surface',
+        low=0.0, high=2.0, runtime=True)
+    tare_max_change: float = setting(
+        5000.0, 'Pa', 'A requested tare is refused when its surface differs from the current '
+        'surface_pressure by more than this (a plausible weather change; 1000 Pa is 0.1 m of '
+        'water); set surface_pressure by hand for a new site', low=100.0, high=20000.0,
+        runtime=True)
+    tare_max_spread: float = setting(
+        0.1, 'm', 'A tare is refused when its readings span more than this depth: the payload '
+        'is moving, not floating at the surface (noise and waves stay below)', low=0.001,
+        high=1.0, runtime=True)
     sensor_output: str = setting(
         'pt', '', 'What the sensor board is asked to send: pt (compensated pressure and '
         'temperature) or raw (D1, D2 and the PROM, compensated here)', choices=('pt', 'raw'))
@@ -215,7 +228,7 @@ class PressureCheck:
         if not (isinstance(pressure, (int, float)) and math.isfinite(pressure)):
             return 'not finite', f'pressure is not a finite number ({pressure!r})'
         if not s.min_pressure <= pressure <= s.max_pressure:
-            return 'out of range', (f'pressure {pressure:.0f} Pa is outside the sensor range '
+            return 'out of range', (f'pressure {pressure:.6g} Pa is outside the sensor range '
                                     f'{s.min_pressure:.0f} .. {s.max_pressure:.0f} Pa')
         if self._last is not None:
             then, before = self._last
@@ -247,6 +260,47 @@ class PressureCheck:
         self._candidates.clear()
 
 
+def tare_refusal(settings, readings, surface_pressure, pascal_per_metre, cable_out=None,
+                 check_change=True):
+    """
+    Tell why a tare over ``readings`` must be refused, or None if it is physically right.
+
+    Parameters
+    ----------
+    settings : SensorCheckSettings
+        The thresholds (``tare_max_cable_out``, ``tare_max_spread``, ``tare_max_change``).
+    readings : sequence of float
+        The accepted pressure readings of the tare, Pa.
+    surface_pressure : float
+        The surface pressure in use, Pa.
+    pascal_per_metre : float
+        Pressure per metre of depth, Pa/m.
+    cable_out : float, optional
+        Cable paid out, m (None: not known, the rule is not applied).
+    check_change : bool, optional
+        Apply ``tare_max_change``; False for the start tare, whose surface is not known yet.
+
+    Returns
+    -------
+    str or None
+        The reason, naming the rule and its setting.
+
+    """
+    if cable_out is not None and not cable_out <= settings.tare_max_cable_out:
+        return (f'winch/cable_out is {cable_out:.3f} m, more than tare_max_cable_out '
+                f'{settings.tare_max_cable_out:g} m: the payload may be below the surface')
+    spread = (max(readings) - min(readings)) / pascal_per_metre
+    if not spread <= settings.tare_max_spread:
+        return (f'the readings span {spread:.3f} m, more than tare_max_spread '
+                f'{settings.tare_max_spread:g} m: the payload is moving')
+    change = sum(readings) / len(readings) - surface_pressure
+    if check_change and not abs(change) <= settings.tare_max_change:
+        return (f'the pressure is {change:+.0f} Pa ({change / pascal_per_metre:+.2f} m) from '
+                f'the surface pressure {surface_pressure:.0f} Pa, more than tare_max_change '
+                f'{settings.tare_max_change:g} Pa: the payload is not at the surface')
+    return None
+
+
 @dataclass(frozen=True)
 class RecorderSettings(Settings):
     """What the recorder writes, where, and how often it makes the bag safe."""
@@ -259,6 +313,11 @@ class RecorderSettings(Settings):
     flush_period: float = setting(
         1.0, 's', 'How often the bag is made readable on disk: a killed recorder loses at most '
         'this much', low=0.05, high=60.0)
+    on_failure: str = setting(
+        'continue', '', 'When the bag cannot be written (a full disk) the recorder exits with '
+        'status 3, the bag kept as its last flush: continue (the winch goes on unrecorded) or '
+        'stop (it first sends winch/stop true, the operator-stop latch)',
+        choices=('continue', 'stop'))
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,8 @@ import numpy as np
 
 from .settings import DepthEnvelope
 from .settings import finite_number
+from .settings import name_list
+from .settings import quote
 from .settings import setting
 from .settings import Settings
 from .settings import SettingsError
@@ -41,6 +43,16 @@ DONE = 'done'
 SEGMENT_KEYS = ('depth', 'move_time', 'hold_time')
 PLAN_KEYS = ('start_depth', 'start_speed', 'segments')
 
+# Limits of a cast plan, so that no plan can stall the planner or the tools that read it.
+# Characters of a plan's YAML text (file or cast_plan message), and values in it once its
+# aliases are expanded: 1000 segments fit, and the planner reads the worst text in under 1 s.
+MAX_PLAN_CHARS = 64 * 1024
+MAX_PLAN_VALUES = 20000
+MAX_SEGMENTS = 1000  # segments of a plan read from text (a Trajectory allows a lead-in more)
+MIN_MOVE_TIME = 1.0e-3  # s: a move_time given in a plan; shorter ones divide by ~0
+MAX_DURATION = 7 * 24 * 3600.0  # s: a move_time, a hold_time and the whole plan, at most
+DEPTH_RESOLUTION = 1.0e-9  # m: a move shorter than this from rest is no move
+
 
 class CastPlanError(ValueError):
     """A cast plan that cannot be run; the message names the offending segment."""
@@ -52,7 +64,7 @@ class TrajectorySettings(Settings):
 
     speed_fraction: float = setting(
         0.8, '', 'Fraction of the motor speed and acceleration a planned move may use; '
-        'the rest is left to the controller for disturbances', low=0.05, high=1.0, runtime=True)
+        'the rest is left to the controller for disturbances', low=0.05, high=0.9, runtime=True)
 
 
 def cubic_coefficients(x0, xf, tf, v0=0.0):
@@ -104,8 +116,8 @@ def minimum_move_time(distance, max_speed, max_accel, start_speed=0.0):
     """
     if start_speed == 0.0:
         distance = abs(distance)
-        if distance == 0.0:
-            return 0.0
+        if distance < DEPTH_RESOLUTION:
+            return 0.0  # nothing to move; shorter still would divide by ~0
         return max(1.5 * distance / max_speed, math.sqrt(6.0 * distance / max_accel))
     if abs(start_speed) > max_speed * (1.0 + 1e-9):
         raise ValueError(f'start speed {start_speed!r} m/s is above the limit {max_speed} m/s')
@@ -153,13 +165,24 @@ def _number(where, key, value):
     return finite_number(f'{where}: {key}', value, CastPlanError)
 
 
+def _check_duration(where, key, seconds, shortest=0.0):
+    """Refuse a move or hold time (s) too short to compute with or too long to run."""
+    if seconds < shortest:
+        raise CastPlanError(f'{where}: {key} {seconds:g} s is too short (at least '
+                            f'{shortest:g} s; leave it out for the fastest move)')
+    if seconds > MAX_DURATION:
+        raise CastPlanError(f'{where}: {key} {seconds:g} s is too long (at most '
+                            f'{MAX_DURATION:g} s)')
+
+
 def _check_mapping(where, value, keys):
     """Refuse anything but a mapping whose keys are all among ``keys``."""
     if not isinstance(value, dict):
-        raise CastPlanError(f'{where}: must be a mapping with {", ".join(keys)}, got {value!r}')
-    unknown = sorted(set(value) - set(keys))
+        raise CastPlanError(f'{where}: must be a mapping with {", ".join(keys)}, got '
+                            f'{quote(value)}')
+    unknown = sorted((key for key in value if key not in keys), key=str)
     if unknown:
-        raise CastPlanError(f'{where}: unknown key(s) {", ".join(map(str, unknown))} '
+        raise CastPlanError(f'{where}: unknown key(s) {name_list(unknown)} '
                             f'(allowed: {", ".join(keys)})')
 
 
@@ -238,6 +261,7 @@ class Trajectory:
         raw_segments = plan.get('segments')
         if not isinstance(raw_segments, (list, tuple)) or not raw_segments:
             raise CastPlanError('cast plan: segments must be a non-empty list')
+        check_plan_size(plan, MAX_SEGMENTS + 1)  # one more: plan_from's lead-in
         t = self.start_time
         for index, raw in enumerate(raw_segments, start=1):
             where = f'segment {index}'
@@ -247,15 +271,22 @@ class Trajectory:
             target = _number(where, 'depth', raw['depth'])
             _check_depth(where, 'depth', target, max_depth)
             if raw.get('move_time') is None:
-                move_time = minimum_move_time(target - depth, self.max_speed, self.max_accel,
-                                              speed)
+                try:
+                    move_time = minimum_move_time(target - depth, self.max_speed,
+                                                  self.max_accel, speed)
+                except ValueError as error:
+                    raise CastPlanError(f'{where}: {error}') from None
             else:
                 move_time = _number(where, 'move_time', raw['move_time'])
                 if move_time <= 0.0:
                     raise CastPlanError(f'{where}: move_time must be positive, got {move_time} s')
+                _check_duration(where, 'move_time', move_time, MIN_MOVE_TIME)
             hold_time = _number(where, 'hold_time', raw.get('hold_time', 0.0))
             if hold_time < 0.0:
                 raise CastPlanError(f'{where}: hold_time must not be negative, got {hold_time} s')
+            _check_duration(where, 'hold_time', hold_time)
+            if t + move_time + hold_time - self.start_time > MAX_DURATION:
+                raise CastPlanError(f'{where}: the plan would last more than {MAX_DURATION:g} s')
             segment = Segment(depth, target, move_time, hold_time, t, speed)
             if speed and move_time > 0.0:
                 # Turning round from a speed overshoots: it must stay inside the depth range.
@@ -392,6 +423,38 @@ def resample_preview(values, spacing, offset, period, count):
     return np.interp(wanted, spacing * np.arange(values.size), values)
 
 
+def check_plan_size(plan, most=MAX_SEGMENTS):
+    """Return ``plan``; refuse it if it has more than ``most`` segments."""
+    segments = plan.get('segments') if isinstance(plan, dict) else None
+    if isinstance(segments, (list, tuple)) and len(segments) > most:
+        raise CastPlanError(f'cast plan: {len(segments)} segments, more than the {most} '
+                            'accepted')
+    return plan
+
+
+def takes_no_time(plan):
+    """
+    Return True if ``plan`` is well formed but would run for no time at all.
+
+    That is: it starts at rest and every segment stays where it starts (within
+    ``DEPTH_RESOLUTION``), with neither a ``move_time`` nor a ``hold_time``. A malformed plan
+    gives False, for :class:`Trajectory` to refuse with its reason.
+    """
+    try:
+        depth = finite_number('start_depth', plan.get('start_depth', 0.0), CastPlanError)
+        if finite_number('start_speed', plan.get('start_speed', 0.0), CastPlanError):
+            return False
+        for segment in plan['segments']:
+            target = finite_number('depth', segment['depth'], CastPlanError)
+            if (segment.get('move_time') is not None or segment.get('hold_time')
+                    or abs(target - depth) >= DEPTH_RESOLUTION):
+                return False
+            depth = target
+    except (AttributeError, KeyError, TypeError, CastPlanError):
+        return False
+    return True
+
+
 def move_plan(from_depth, to_depth, move_time=None, hold_time=0.0, start_speed=0.0):
     """Return the cast plan of one move, as for a single depth command."""
     segment = {'depth': to_depth, 'hold_time': hold_time}
@@ -429,8 +492,9 @@ def plan_from(plan, depth, speed=0.0):
     """
     if not (isinstance(plan, dict) and isinstance(plan.get('segments'), list)):
         return plan
-    start = plan.get('start_depth', 0.0)
-    if isinstance(start, bool) or not isinstance(start, (int, float)):
+    try:
+        start = finite_number('start_depth', plan.get('start_depth', 0.0), CastPlanError)
+    except CastPlanError:
         return plan
     if not speed and abs(start - depth) <= START_TOLERANCE:
         return plan
@@ -439,6 +503,8 @@ def plan_from(plan, depth, speed=0.0):
 
 
 __all__ = ['CastPlanError', 'SettingsError', 'Trajectory', 'TrajectorySettings',
-           'cubic_coefficients', 'minimum_move_time', 'move_plan', 'plan_from',
+           'check_plan_size', 'cubic_coefficients', 'minimum_move_time', 'move_plan',
+           'plan_from', 'takes_no_time', 'MAX_DURATION', 'MAX_PLAN_CHARS', 'MAX_PLAN_VALUES',
+           'MAX_SEGMENTS', 'MIN_MOVE_TIME',
            'resample_preview', 'START_TOLERANCE',
            'WAITING', 'MOVING', 'HOLDING', 'DONE']

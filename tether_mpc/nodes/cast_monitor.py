@@ -45,6 +45,7 @@ from .common import LATCHED_QOS
 from .common import now_seconds
 from .common import run_tool
 from .common import SENSOR_QOS
+from ..core.cast_state import parse_cast_state
 from ..params import collect_parameters
 from ..runs import PlanTracker
 from ..runs import score
@@ -85,10 +86,23 @@ class CastMonitorNode(Node):
         return callback
 
     def on_status(self, message):
-        self.status = json.loads(message.data)
+        try:
+            status = json.loads(message.data)
+        except (ValueError, RecursionError):
+            status = None
+        if isinstance(status, dict):
+            self.status = status
+        else:
+            self.get_logger().warning('controller_status refused: not a JSON object',
+                                      throttle_duration_sec=2.0)
 
     def on_cast_state(self, message):
-        self.tracker.update(json.loads(message.data), now_seconds(self))
+        try:
+            state = parse_cast_state(message.data)
+        except ValueError as error:
+            self.get_logger().warning(f'cast_state refused: {error}', throttle_duration_sec=2.0)
+            return
+        self.tracker.update(state, now_seconds(self))
 
     def finished(self):
         """Return True once the first plan is done and its tail recorded."""
@@ -134,10 +148,21 @@ def main(args=None):
 
 
 def _monitor(node, options, parameters):
+    # The timeout does not run while a latched safety hold pauses the cast: an operator may
+    # free the payload and release it (winch/stop false), and the cast then goes on.
     deadline = now_seconds(node) + options.timeout
+    paused = False
     while rclpy.ok(context=node.context) and not node.finished() and (
             now_seconds(node) < deadline):
+        before = now_seconds(node)
         rclpy.spin_once(node, timeout_sec=0.1)
+        if node.tracker.paused:
+            deadline += now_seconds(node) - before
+        if node.tracker.paused != paused:
+            paused = node.tracker.paused
+            print('cast_monitor: the cast is paused by a latched safety hold; it goes on once '
+                  'released (winch/stop false)' if paused else 'cast_monitor: the cast goes on',
+                  file=sys.stderr, flush=True)
     if not node.finished():
         print('cast_monitor: timed out before the cast was done', file=sys.stderr)
         return 1

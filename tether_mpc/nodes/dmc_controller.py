@@ -20,8 +20,12 @@ publisher's preview); steps the DMC
 estimator and controller on each depth reading (at most once per ``control_period``) and
 publishes ``winch/cmd_vel`` (geometry_msgs/Twist: linear.z = payload vertical speed, m/s,
 REP-103 positive up). With no fresh depth or setpoint it commands zero and says so; when they
-return it restarts the estimator from the measured depth, without a jump. ``controller_status``
-(std_msgs/String, JSON, latched) tells its state and QP counters.
+return it restarts the estimator from the measured depth, without a jump. While the stepper's
+safety layer holds the motor still (``winch/safety``, latched) or a second node publishes
+``depth``, ``depth_setpoint_preview`` or ``winch/safety`` (the graph is asked twice a second),
+it also commands zero, and restarts from the measured depth at rest when that ends. A
+malformed input is refused with a throttled warning. ``controller_status`` (std_msgs/String,
+JSON, latched) tells its state and QP counters.
 """
 
 import json
@@ -40,6 +44,10 @@ from .common import run
 from .common import SENSOR_QOS
 from .common import SettingsNode
 from ..core import dmc
+from ..core.safety import check_depth
+from ..core.safety import check_preview
+from ..core.safety import contested_reason
+from ..core.settings import DepthEnvelope
 from ..core.settings import WinchLimits
 from ..core.stepper import pulse_rate_to_speed
 from ..core.stepper import PulseLimiter
@@ -51,6 +59,10 @@ RUNNING = 'running'
 NO_DEPTH = 'waiting for depth'
 STALE_DEPTH = 'depth stale'
 NO_SETPOINT = 'no setpoint'
+HELD = 'motor held'
+CONTESTED = 'inputs contested'
+GRAPH_PERIOD = 0.5     # s: how often the graph is asked who publishes what this node obeys
+OBEYED = ('depth', 'depth_setpoint_preview', 'winch/safety')
 
 
 class DmcControllerNode(SettingsNode):
@@ -74,12 +86,18 @@ class DmcControllerNode(SettingsNode):
         self.last_step = None      # s
         self.steps = 0
         self.state = None
+        self.held_by = None        # what the stepper's safety layer stops the motor for
+        self.contested = None      # reason: an input with more than one publisher
+        self.restart = False       # restart the estimator at rest on the next reading
+        self.last_graph_check = -math.inf
+        self.obeyed = [self.resolve_topic_name(topic) for topic in OBEYED]
         self._warned_short_preview = False
         self.cmd_pub = self.create_publisher(Twist, 'winch/cmd_vel', COMMAND_QOS)
         self.status_pub = self.create_publisher(String, 'controller_status', LATCHED_QOS)
         self.create_subscription(Float64, 'depth', self.on_depth, SENSOR_QOS)
         self.create_subscription(Float64MultiArray, 'depth_setpoint_preview', self.on_preview,
                                  COMMAND_QOS)
+        self.create_subscription(String, 'winch/safety', self.on_safety, LATCHED_QOS)
         # Checks for silence often enough to act within depth_timeout, not every period.
         self.create_timer(supervision.depth_timeout / 3.0, self.watch_inputs)
         self.create_timer(1.0, self.publish_status)
@@ -100,18 +118,31 @@ class DmcControllerNode(SettingsNode):
 
     def on_preview(self, message):
         try:
-            self.preview = preview_from_message(message)
+            values, spacing = preview_from_message(message)
+            self.preview = (check_preview(values, spacing, self.settings[DepthEnvelope]),
+                            spacing)
         except ValueError as error:
-            self.get_logger().warning(f'setpoint preview refused: {error}',
-                                      throttle_duration_sec=2.0)
+            self.warnings.warn('preview', f'setpoint preview refused: {error}')
             return
         self.preview_watch.feed(now_seconds(self))
 
+    def on_safety(self, message):
+        try:
+            state = json.loads(message.data)
+            stopped, reason = state['stopped'], state['state']
+            if not isinstance(stopped, bool) or not isinstance(reason, str):
+                raise ValueError('state must be text and stopped true or false')
+        except (ValueError, TypeError, KeyError, RecursionError) as error:
+            self.warnings.warn('safety', f'winch/safety refused: {error!r:.80}')
+            return
+        self.held_by = reason if stopped else None
+
     def on_depth(self, message):
         now = now_seconds(self)
-        depth = message.data
-        if not math.isfinite(depth):
-            self.get_logger().warning(f'depth {depth!r} refused', throttle_duration_sec=2.0)
+        try:
+            depth = check_depth(message.data)
+        except ValueError as error:
+            self.warnings.warn('depth', f'depth refused: {error}')
             return
         settings = self.controller.settings
         was_stale = self.depth_watch.expired(now)
@@ -120,11 +151,19 @@ class DmcControllerNode(SettingsNode):
                 and now - self.last_step < 0.75 * settings.control_period):
             return  # a sensor faster than the control rate: decimate
         self.last_step = now
+        if self.held_by is not None or self.contested is not None:
+            # The motor stands still: so does the model of it, and the estimator restarts
+            # from the depth at rest when this ends instead of winding up meanwhile.
+            self.motor.stop()
+            self.restart = True
+            self._command(0.0, CONTESTED if self.contested is not None else HELD)
+            return
         applied = self.motor.rate
-        if was_stale:
-            # First reading, or back after a gap: start from what is measured, not from a
-            # prediction run on without measurements.
+        if was_stale or self.restart:
+            # First reading, back after a gap, or after a hold: start from what is measured,
+            # not from a prediction run on without measurements.
             estimate = self.estimator.reset(depth, applied)
+            self.restart = False
         else:
             estimate = self.estimator.step(depth, applied)
         if self.preview_watch.expired(now):
@@ -144,8 +183,25 @@ class DmcControllerNode(SettingsNode):
 
     def watch_inputs(self):
         now = now_seconds(self)
+        if now - self.last_graph_check >= GRAPH_PERIOD:
+            self.last_graph_check = now
+            self._check_publishers()
         if self.depth_watch.expired(now) and self.state != NO_DEPTH:
             self._command(0.0, STALE_DEPTH, period=self.depth_watch.timeout / 3.0)
+
+    def _check_publishers(self):
+        reason = contested_reason({topic: self.publishers_of(topic) for topic in self.obeyed})
+        if reason is not None and self.contested is None:
+            self.motor.stop()
+            self.restart = True
+            self.contested = reason
+            self._command(0.0, CONTESTED)  # at once, not at the next reading
+        elif reason is not None:
+            self.warnings.warn('contested', f'{reason}: commanding zero speed until only one is '
+                                            'left')
+        elif self.contested is not None:
+            self.get_logger().info('one publisher of each input again')
+        self.contested = reason
 
     def _command(self, pulse_rate, state, period=None):
         self.command = float(pulse_rate)
@@ -168,6 +224,11 @@ class DmcControllerNode(SettingsNode):
             self.get_logger().info('waiting for a setpoint (no plan yet): holding the winch still')
         elif state == NO_SETPOINT:
             log('no fresh setpoint preview: commanding zero speed')
+        elif state == HELD:
+            log(f'the stepper holds the motor ({self.held_by}): commanding zero speed until the '
+                'hold ends')
+        elif state == CONTESTED:
+            log(f'{self.contested}: commanding zero speed until only one is left')
         else:
             log(state)
         self.state = state

@@ -24,11 +24,22 @@ the type the graph reports. The topics a run waits on for its listeners, the set
 ``--wait-for``), are joined last, once ``depth`` and ``winch/pulse_rate`` (which every stack
 publishes) and every other sensor stream with a known publisher have been heard (or after
 10 s): a cast or an open-loop run then starts only when the recording is complete.
+
+A bag that cannot be written (a full disk) stops the recording: the bag stays as its last
+complete flush left it, one error line says why (the bag, the error, what it keeps), and the
+recorder exits with status :data:`RECORDING_FAILED` (3). With ``on_failure`` ``stop`` it first
+sends ``winch/stop`` true (the operator-stop latch); with ``continue`` the winch goes on.
 """
 
 import datetime
 import re
+import time
 
+import rclpy
+from rclpy.duration import Duration
+from std_msgs.msg import Bool
+
+from .common import COMMAND_QOS
 from .common import deep
 from .common import now_seconds
 from .common import run
@@ -37,12 +48,19 @@ from .common import SettingsNode
 from .common import StartupError
 from .topics import message_class
 from .topics import STACK_TOPICS
+from ..bag import BagWriteError
 from ..bag import BagWriter
 from ..core.supervision import RecorderSettings
 
 
 # Topics whose listeners a run waits for before it starts (see the module docstring).
 JOINED_LAST = ('depth_setpoint_preview', 'winch/cmd_vel')
+RECORDING_FAILED = 3  # exit status: the bag could not be written
+STOP_DELIVERY = 2.0  # s: how long the winch/stop of on_failure stop may take to be heard
+
+
+class RecordingFailed(Exception):
+    """The bag cannot be written; the recorder has said why and must exit."""
 
 
 def split_names(text):
@@ -116,17 +134,55 @@ class RecorderNode(SettingsNode):
 
     def _writer(self, topic):
         def write(data):
-            self.bag.write(topic, self.get_clock().now().nanoseconds, data)
+            try:
+                self.bag.write(topic, self.get_clock().now().nanoseconds, data)
+            except BagWriteError as error:
+                self._fail(error)
             self.counts[topic] += 1
         return write
 
     def flush(self):
         if self.pending:
             self.subscribe_known()
-        self.bag.flush()
+        try:
+            self.bag.flush()
+        except BagWriteError as error:
+            self._fail(error)
+
+    def _fail(self, error):
+        """Say why the recording stopped, stop the winch if so configured, and end the node."""
+        if self.settings[RecorderSettings].on_failure == 'stop':
+            winch = f'on_failure stop: {self._stop_winch()}'
+        else:
+            winch = 'on_failure continue: the winch goes on unrecorded'
+        self.get_logger().error(f'recording stopped: {error}; {winch}; exiting with status '
+                                f'{RECORDING_FAILED}')
+        raise RecordingFailed(str(error))
+
+    def _stop_winch(self):
+        """Send winch/stop true (the operator-stop latch); return what became of it."""
+        publisher = self.create_publisher(Bool, 'winch/stop', COMMAND_QOS)
+        deadline = time.monotonic() + STOP_DELIVERY
+        # A new publisher is heard only once discovery has matched it with the stepper.
+        while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        listeners = publisher.get_subscription_count()
+        if not listeners:
+            return 'winch/stop true NOT delivered: nothing subscribes to it'
+        publisher.publish(Bool(data=True))
+        if not publisher.wait_for_all_acked(Duration(seconds=STOP_DELIVERY)):
+            return f'winch/stop true sent to {listeners} subscriber(s), NOT acknowledged'
+        return f'winch/stop true sent and acknowledged by {listeners} subscriber(s)'
 
     def stop_safely(self):
-        self.bag.close()
+        if self.bag.failure is not None:
+            return  # said in _fail: the bag stays as its last flush left it
+        try:
+            self.bag.close()
+        except BagWriteError as error:
+            self.get_logger().error(f'recording stopped: {error}; exiting with status '
+                                    f'{RECORDING_FAILED}')
+            raise RecordingFailed(str(error)) from None
         total = sum(self.counts.values())
         self.get_logger().info(f'bag {self.output} closed: {total} messages at '
                                f'{now_seconds(self):.1f} s')
@@ -134,4 +190,8 @@ class RecorderNode(SettingsNode):
 
 def main(args=None):
     """Entry point of ``ros2 run tether_mpc recorder``."""
-    return run(RecorderNode, args)
+    try:
+        return run(RecorderNode, args)
+    except RecordingFailed:
+        rclpy.try_shutdown()  # the stop may have come from shutting down
+        return RECORDING_FAILED

@@ -22,7 +22,7 @@ real motor driver it stops when pulse rates stop coming for ``rate_timeout``. Di
 count from the start of the first cast (from ``cast_state``).
 """
 
-import json
+import math
 
 from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Float64
@@ -33,6 +33,7 @@ from .common import now_seconds
 from .common import run
 from .common import SENSOR_QOS
 from .common import SettingsNode
+from ..core.cast_state import parse_cast_state
 from ..core.ms5837 import DepthConverter
 from ..core.ms5837 import DepthSettings
 from ..core.plant import PlantSettings
@@ -59,7 +60,7 @@ class SimPlantNode(SettingsNode):
         # A tick later than this is taken as a pause of the process, not as travel.
         self.longest_step = 5.0 * node.sample_period
         self.events_aligned = False
-        self.frame_id = self.get_name()
+        self.frame_id = self.settings[DepthSettings].sensor_frame
         noise_pa = self.settings[PlantSettings].noise_std * self.water.pascal_per_metre
         self.variance = noise_pa ** 2
         self.pressure_pub = self.create_publisher(FluidPressure, 'pressure', SENSOR_QOS)
@@ -75,18 +76,26 @@ class SimPlantNode(SettingsNode):
             f'{node.sample_period:g} s')
 
     def on_pulse_rate(self, message):
-        self.rate = message.data
+        if not math.isfinite(message.data):
+            # A driver board would not take it either: the motor stops.
+            self.warnings.warn('rate', f'winch/pulse_rate {message.data!r} refused: stopping '
+                                       'the simulated motor')
+            self.rate = 0.0
+            return
+        self.rate = message.data  # the plant's own motor limits hold it within the winch's
         self.rate_watch.feed(now_seconds(self))
 
     def on_cast_state(self, message):
         if self.events_aligned:
             return
         try:
-            state = json.loads(message.data)
-            plan_start = float(state['plan_start'])
-        except (ValueError, KeyError, TypeError):
+            state = parse_cast_state(message.data)
+        except ValueError as error:
+            self.warnings.warn('cast_state', f'cast_state refused: {error}')
+            return
+        if 'plan_start' not in state:
             return  # no plan yet
-        self.plant.event_origin = self.plant.time + (plan_start - now_seconds(self))
+        self.plant.event_origin = self.plant.time + (state['plan_start'] - now_seconds(self))
         self.events_aligned = True
 
     def tick(self):

@@ -28,10 +28,13 @@ simulated plant listens).
 
 The safety layer (:class:`~tether_mpc.core.safety.SafetyGuard`) has the last word on every rate:
 ``winch/stop`` (std_msgs/Bool: true stops and latches, false releases) overrides everything;
-a stall or slack and a move that overran its plan also latch until released; no fresh
-``depth`` holds the motor until it returns; and the depth envelope (``surface_margin``,
-``max_depth``) refuses motion out of it. ``winch/safety`` (std_msgs/String, JSON, latched) says
-what holds the motor.
+a stall or slack and a move that overran its plan also latch until released; a second
+publisher of ``depth`` or ``winch/cmd_vel`` (looked up in the graph twice a second) holds the
+motor until it goes; the cable paid out, counted from the pulses, holds paying out at
+``max_cable_out``; no fresh ``depth`` holds the motor until it returns; and the depth envelope
+(``surface_margin``, ``max_depth``) refuses motion out of it. ``winch/safety``
+(std_msgs/String, JSON, latched) says what holds the motor; ``command_result`` answers each
+``winch/stop``. A malformed input is refused with a throttled warning.
 """
 
 import json
@@ -48,7 +51,13 @@ from .common import now_seconds
 from .common import run
 from .common import SENSOR_QOS
 from .common import SettingsNode
-from ..core.safety import LATCHED
+from ..core.board_check import parse_state
+from ..core.board_check import RateCrossCheck
+from ..core.cast_state import parse_cast_state
+from ..core.protocol import ProtocolError
+from ..core.safety import BOARD
+from ..core.safety import check_depth
+from ..core.safety import contested_reason
 from ..core.safety import SafetyGuard
 from ..core.safety import SafetySettings
 from ..core.settings import DepthEnvelope
@@ -58,11 +67,16 @@ from ..core.stepper import speed_to_pulse_rate
 from ..core.supervision import SerialSettings
 from ..core.supervision import StepperSettings
 from ..core.supervision import Watchdog
+from ..core.trajectory import DONE
+from ..core.trajectory import HOLDING
+from ..core.trajectory import MOVING
 from ..serial_link import SerialLink
 
 WATCH_PERIOD = 0.05    # s: how often the watchdog looks, and the ramp-down step
 HEARTBEAT = 0.2        # s: the applied rate is republished at least this often
 MAX_STEP = 0.1         # s: longest interval one rate change is limited over
+GRAPH_PERIOD = 0.5     # s: how often the graph is asked who publishes what the motor obeys
+OBEYED = ('depth', 'winch/cmd_vel')
 
 
 class StepperPfmNode(SettingsNode):
@@ -80,7 +94,6 @@ class StepperPfmNode(SettingsNode):
                 f'drum geometry gives {self.cable_per_pulse:.4g} m/pulse but depth_per_pulse is '
                 f'{limits.depth_per_pulse:.4g}: the controller model and the limits assume the '
                 'latter')
-        self.cable_out = stepper.initial_cable_out
         self.watchdog = Watchdog(stepper.command_timeout)
         self.last_update = now_seconds(self)
         self.last_publish = -math.inf
@@ -90,8 +103,16 @@ class StepperPfmNode(SettingsNode):
         self.link = (SerialLink(serial.port, serial.baudrate, on_connect=self._on_connect)
                      if serial.port else None)
         self.guard = SafetyGuard(self.settings[SafetySettings], self.settings[DepthEnvelope],
-                                 limits.depth_per_pulse)
+                                 limits.depth_per_pulse, self.cable_per_pulse,
+                                 stepper.initial_cable_out)
+        if self.guard.cable_out >= self.guard.max_cable_out:
+            self.get_logger().warning(
+                f'initial_cable_out {stepper.initial_cable_out:g} m is at or past the cable-out '
+                f'limit {self.guard.max_cable_out:g} m: paying out is held')
         self.hold = None  # what the safety layer holds the motor for, or None
+        self.published_holds = None  # the holds winch/safety last said
+        self.last_graph_check = -math.inf
+        self.obeyed = [self.resolve_topic_name(topic) for topic in OBEYED]
         self.safety_pub = self.create_publisher(String, 'winch/safety', LATCHED_QOS)
         self.create_subscription(Float64, 'depth', self.on_depth, SENSOR_QOS)
         self.create_subscription(String, 'cast_state', self.on_cast_state, LATCHED_QOS)
@@ -112,34 +133,50 @@ class StepperPfmNode(SettingsNode):
             self.guard.settings = changed[SafetySettings]
 
     def on_depth(self, message):
-        if math.isfinite(message.data):
-            self.guard.depth(now_seconds(self), message.data)
+        try:
+            depth = check_depth(message.data)
+        except ValueError as error:
+            self.warnings.warn('depth', f'depth refused: {error}')
+            return
+        self.guard.depth(now_seconds(self), depth)
 
     def on_cast_state(self, message):
         try:
-            state = json.loads(message.data)
-        except ValueError:
+            state = parse_cast_state(message.data)
+        except ValueError as error:
+            self.warnings.warn('cast_state', f'cast_state refused: {error}')
             return
-        if state.get('state') in ('moving', 'holding'):
+        if state['state'] in (MOVING, HOLDING):
             self.guard.plan(state['target_depth'], state['hold_start'])
-        elif state.get('state') == 'waiting':
-            self.guard.plan(None, None)
+        elif state['state'] != DONE:
+            self.guard.plan(None, None)  # waiting, or paused by a hold: no move to overrun
 
     def on_stop(self, message):
-        self.guard.operator_stop(bool(message.data))
+        now = now_seconds(self)
         if message.data:
+            self.guard.operator_stop(True)
             self.get_logger().warning('operator stop: motor stopped until released '
                                       '(winch/stop false)')
-        else:
-            self.get_logger().info('operator stop released')
-        self._update(now_seconds(self), self.target)
+            self._update(now, self.target)
+            self.report_command('winch/stop', True, 'motor stopped until released',
+                                holding=list(self.guard.holding))
+            return
+        released = self.guard.operator_stop(False)
+        self._update(now, self.target, released=released)
+        holding = list(self.guard.holding)
+        reason = (f'released: {", ".join(released) or "nothing was latched"}; still holding: '
+                  f'{", ".join(holding) or "nothing"}')
+        self.get_logger().info(f'winch/stop false: {reason}')
+        self.report_command('winch/stop', True, reason, released=released, holding=holding)
 
     def on_cmd_vel(self, message):
         now = now_seconds(self)
         speed = message.linear.z
-        if not math.isfinite(speed):
-            self.get_logger().warning(f'winch/cmd_vel linear.z {speed!r} refused: stopping',
-                                      throttle_duration_sec=2.0)
+        fields = (message.linear.x, message.linear.y, speed, message.angular.x,
+                  message.angular.y, message.angular.z)
+        if not all(math.isfinite(value) for value in fields):
+            self.warnings.warn('cmd_vel', f'winch/cmd_vel {fields!r} refused (not all finite): '
+                                          'stopping')
             speed = 0.0
         if self.stopped_by_watchdog:
             self.get_logger().info('winch/cmd_vel is back: following it again')
@@ -148,60 +185,103 @@ class StepperPfmNode(SettingsNode):
         self.target = speed_to_pulse_rate(speed, self.cable_per_pulse)
         self._update(now, self.target)
 
-    def _update(self, now, target_rate):
+    def _update(self, now, target_rate, released=None):
         elapsed = max(now - self.last_update, 0.0)
-        self.cable_out += self.limiter.rate * self.cable_per_pulse * elapsed  # rate held since
-        self.guard.applied(self.limiter.rate, elapsed)
+        self.guard.applied(self.limiter.rate, elapsed)  # the rate held since the last update
         allowed, hold = self.guard.limit(now, target_rate)
-        self._report_hold(hold)
-        if hold is not None and (hold in LATCHED or allowed == 0.0):
+        self._report_hold(hold, released)
+        if hold is not None:
             self.limiter.stop()  # the safety layer stops at once; it does not ramp
         else:
             self.limiter.step(allowed, min(elapsed, MAX_STEP))
         self.last_update = now
         self._publish(now)
 
-    def _report_hold(self, hold):
-        if hold == self.hold:
+    def _report_hold(self, hold, released=None):
+        holds = (self.guard.holding, self.guard.stopped)
+        if holds == self.published_holds and released is None:
             return
-        if hold is None:
+        if hold is None and self.hold is not None:
             self.get_logger().info(f'safety: motor free again (was: {self.hold})')
-        else:
+        elif hold != self.hold:
             self.get_logger().warning(f'safety: motor held: {hold}'
                                       + (' (latched: release with winch/stop false)'
-                                         if hold in LATCHED else ''))
+                                         if hold in self.guard.latches else ''))
         self.hold = hold
-        self.safety_pub.publish(String(data=json.dumps(
-            {'state': hold or 'ok', 'latched': hold in LATCHED})))
+        self.published_holds = holds
+        state = {'state': hold or 'ok', 'latched': hold in self.guard.latches,
+                 'holds': list(self.guard.holding), 'stopped': self.guard.stopped}
+        if released is not None:
+            state['released'] = list(released)
+        self.safety_pub.publish(String(data=json.dumps(state)))
+
+    def _check_publishers(self, now):
+        reason = contested_reason({topic: self.publishers_of(topic) for topic in self.obeyed})
+        if reason is not None:
+            self.warnings.warn('contested', f'{reason}: motor held until only one is left')
+        elif self.guard.contested is not None:
+            self.get_logger().info('one publisher of each input again')
+        if reason != self.guard.contested:
+            self.guard.contest(reason)
+            self._update(now, self.target)
 
     def _on_connect(self, link):
         # Whatever the motor was doing before the link broke, it starts again from a stop.
         link.send('STOP')
         self.limiter.stop()
+        # A fresh board: its reports are checked against what is sent from now on.
+        self.board_rate = RateCrossCheck()
+        self.board_rate.commanded(now_seconds(self), 0.0)
         self.get_logger().info(f'stepper board connected on {link.url}: motor stopped')
 
     def _serve_board(self):
+        now = now_seconds(self)
+        if self.link.connected:
+            self.board_rate.commanded(now, self.limiter.rate)  # the rate last sent
         for message in self.poll_board(self.link, 'stepper board'):
-            if message.verb == 'STATE' and message.fields[-1:] == ('WDOG',):
-                self.warnings.warn('wdog', 'stepper board stopped the motor itself (its '
-                                           'watchdog): commands were not reaching it')
+            if message.verb == 'STATE':
+                self._check_board_state(now, message)
             elif message.verb == 'ERR':
                 self.warnings.warn('err', f'stepper board refused a line: '
-                                          f'{",".join(message.fields)}')
+                                          f'{",".join(message.fields)[:80]}')
+            else:
+                self.warnings.warn('board', f'stepper board: unexpected {message.verb[:12]}')
         if not self.link.connected:
             self.limiter.stop()  # no board: nothing moves, and nothing is claimed to
+
+    def _check_board_state(self, now, message):
+        """Check one STATE: well formed, and the rate it reports the one commanded."""
+        try:
+            rate, _, flag = parse_state(message)
+        except ProtocolError as error:
+            self.warnings.warn('board', f'stepper board: {error}')
+            return
+        if flag == 'WDOG':
+            self.warnings.warn('wdog', 'stepper board stopped the motor itself (its '
+                                       'watchdog): commands were not reaching it')
+        fault = self.board_rate.reported(now, rate)
+        if fault is not None:
+            self.link.send('STOP')
+            self.limiter.stop()
+            self.guard.latch(BOARD)  # held at 0 until winch/stop false releases it
+            self._update(now, 0.0)
+            self.warnings.warn('board rate', f'stepper board: {fault}: motor stopped and '
+                                             'latched (release with winch/stop false)')
 
     def _publish(self, now):
         if self.link is not None and not self.link.send('RATE', float(self.limiter.rate)):
             self.limiter.stop()
         self.rate_pub.publish(Float64(data=self.limiter.rate))
-        self.cable_pub.publish(Float64(data=self.cable_out))
+        self.cable_pub.publish(Float64(data=self.guard.cable_out))
         self.last_publish = now
 
     def watch(self):
         now = now_seconds(self)
         if self.link is not None:
             self._serve_board()
+        if now - self.last_graph_check >= GRAPH_PERIOD:
+            self.last_graph_check = now
+            self._check_publishers(now)
         if self.watchdog.expired(now) and self.limiter.rate != 0.0:
             if not self.stopped_by_watchdog:
                 age = self.watchdog.age(now)
@@ -217,7 +297,7 @@ class StepperPfmNode(SettingsNode):
 
     def stop_safely(self):
         now = now_seconds(self)
-        self.cable_out += self.limiter.rate * self.cable_per_pulse * max(now - self.last_update, 0)
+        self.guard.applied(self.limiter.rate, max(now - self.last_update, 0.0))
         self.limiter.stop()
         self.target = 0.0
         self.last_update = now

@@ -16,6 +16,7 @@
 
 from .common import COMMAND_QOS
 from .common import LATCHED_QOS
+from .common import RESULT_QOS
 from .common import SENSOR_QOS
 
 # Relative topic name: (message type, QoS profile).
@@ -30,9 +31,12 @@ STACK_TOPICS = {
     'winch/cmd_vel': ('geometry_msgs/msg/Twist', COMMAND_QOS),
     'winch/pulse_rate': ('std_msgs/msg/Float64', SENSOR_QOS),
     'winch/cable_out': ('std_msgs/msg/Float64', SENSOR_QOS),
+    'winch/safety': ('std_msgs/msg/String', LATCHED_QOS),
+    'winch/stop': ('std_msgs/msg/Bool', COMMAND_QOS),
     'depth_command': ('std_msgs/msg/Float64', COMMAND_QOS),
     'cast_plan': ('std_msgs/msg/String', COMMAND_QOS),
     'tare': ('std_msgs/msg/Empty', COMMAND_QOS),
+    'command_result': ('std_msgs/msg/String', RESULT_QOS),
 }
 
 

@@ -23,8 +23,16 @@ changes. Takes ``depth_command`` (std_msgs/Float64: a new target depth, m) and `
 (std_msgs/String: a cast plan in YAML); either replaces what runs, continuing smoothly from the
 setpoint's current depth and speed. Anything refused changes nothing. Until there is a plan it
 publishes no setpoint (the controller then holds the winch still).
+
+Every command is answered on ``command_result`` (see ``SettingsNode.report_command``): taken,
+refused with the reason, or superseded (commands that come faster than ``publish_period`` are
+coalesced to the newest, and the others are answered and counted, never dropped unsaid). While
+``winch/safety`` says a latched hold is in force the plan is ``paused``: the setpoint stays
+where the payload is; on release the rest of the plan runs again from the measured depth, with
+a fresh lead-in, as a new plan.
 """
 
+import hashlib
 import json
 import math
 
@@ -33,6 +41,7 @@ from std_msgs.msg import Float64MultiArray
 from std_msgs.msg import String
 
 from .common import COMMAND_QOS
+from .common import COMMAND_QUEUE_QOS
 from .common import LATCHED_QOS
 from .common import now_seconds
 from .common import preview_message
@@ -40,15 +49,29 @@ from .common import run
 from .common import SENSOR_QOS
 from .common import SettingsNode
 from .common import StartupError
+from ..core.cast_state import cast_state
+from ..core.cast_state import cast_state_text
+from ..core.cast_state import RESUMED
 from ..core.settings import DepthEnvelope
 from ..core.supervision import PublisherSettings
 from ..core.trajectory import CastPlanError
+from ..core.trajectory import DONE
+from ..core.trajectory import HOLDING
 from ..core.trajectory import move_plan
 from ..core.trajectory import plan_from
 from ..core.trajectory import Trajectory
-from ..core.trajectory import WAITING
 from ..params import load_cast
 from ..params import parse_cast
+
+# What a hostile plan can raise besides CastPlanError: still a refusal, never a crash.
+PLAN_ERRORS = (ValueError, ArithmeticError, LookupError, TypeError, RecursionError)
+# Longest winch/safety message taken (a real one is about 40 characters).
+MAX_SAFETY_TEXT = 1024
+
+
+def plan_digest(text):
+    """Return the short hash of a cast plan's text by which its sender knows its answer."""
+    return hashlib.sha256(text.encode('utf-8', 'surrogatepass')).hexdigest()[:12]
 
 
 class TrajectoryPublisherNode(SettingsNode):
@@ -65,6 +88,12 @@ class TrajectoryPublisherNode(SettingsNode):
         self.measured_depth = None
         self._state = None
         self._pending = None  # [plan, source, start time or None]: cast_file waiting to start
+        self._command = None  # the newest command not acted on yet: (topic, plan, target, fields)
+        self._superseded = 0  # commands answered as superseded before they were acted on
+        self.safety_latched = False
+        # While a latched hold is in force: {'depth': m held, 'plan': (plan, source, target,
+        # is the interrupted rest) run on release, 'measured': depth heard, 'since': s}.
+        self._paused = None
         self._last_preview = -math.inf
         if publisher.cast_file:
             try:
@@ -79,8 +108,10 @@ class TrajectoryPublisherNode(SettingsNode):
         self.state_pub = self.create_publisher(String, 'cast_state', LATCHED_QOS)
         self._depth_subscription = None
         self._listen_to_depth(True)
-        self.create_subscription(Float64, 'depth_command', self.on_depth_command, COMMAND_QOS)
-        self.create_subscription(String, 'cast_plan', self.on_cast_plan, COMMAND_QOS)
+        self.create_subscription(Float64, 'depth_command', self.on_depth_command,
+                                 COMMAND_QUEUE_QOS)
+        self.create_subscription(String, 'cast_plan', self.on_cast_plan, COMMAND_QUEUE_QOS)
+        self.create_subscription(String, 'winch/safety', self.on_safety, LATCHED_QOS)
         self.create_timer(publisher.publish_period, self.tick)
         self._publish_state(now_seconds(self))
         self.get_logger().info(
@@ -93,7 +124,7 @@ class TrajectoryPublisherNode(SettingsNode):
         return Trajectory.from_settings(plan, self.settings, start_time)
 
     def _listen_to_depth(self, listen):
-        """Hear the depth only while idle: a running plan is its own starting point."""
+        """Hear the depth only while idle or paused: a running plan is its own starting point."""
         if listen and self._depth_subscription is None:
             self.measured_depth = None
             self._depth_subscription = self.create_subscription(Float64, 'depth', self.on_depth,
@@ -103,38 +134,51 @@ class TrajectoryPublisherNode(SettingsNode):
             self._depth_subscription = None
 
     def on_depth(self, message):
-        self.measured_depth = message.data
+        depth, top = message.data, self.settings[DepthEnvelope].max_depth
+        if not (math.isfinite(depth) and -top <= depth <= 2.0 * top):
+            self.warnings.warn('depth', f'depth {depth!r} m refused: not a number, or far '
+                               f'outside the depth range 0 .. {top:g} m')
+            return
+        self.measured_depth = depth
+        if self._paused is not None and not self._paused['measured']:
+            # Hold where the payload is, now that it is known (the motor is held anyway).
+            self._paused.update(depth=self._clamp(depth), measured=True)
+            self._last_preview = -math.inf
+
+    def _clamp(self, depth):
+        return min(max(depth, 0.0), self.settings[DepthEnvelope].max_depth)
 
     def _current(self, now):
         """Return ``(depth, speed)`` a new plan starts from, or None if nothing is known."""
         if self.trajectory is not None:
             return self.trajectory.setpoint(now), self.trajectory.speed(now)
-        if self.measured_depth is None or not math.isfinite(self.measured_depth):
+        if self.measured_depth is None:
             return None
-        top = self.settings[DepthEnvelope].max_depth
-        return min(max(self.measured_depth, 0.0), top), 0.0
+        return self._clamp(self.measured_depth), 0.0
 
-    def begin(self, plan, source, command=None, now=None):
-        """Start ``plan`` (or a move to depth ``command``) now; return an error text or None."""
+    def begin(self, plan, source, command=None, now=None, start=None):
+        """
+        Start ``plan`` (or a move to depth ``command``) now; return an error text or None.
+
+        It starts from ``start`` (depth m, speed m/s) if given, else from the setpoint (or, with
+        no plan yet, the measured depth).
+        """
         now = now_seconds(self) if now is None else now
-        current = self._current(now)
+        current = self._current(now) if start is None else start
         if current is None:
             return 'no depth reading yet, so there is nowhere to start from'
         depth, speed = current
-        if command is not None:
-            plan = move_plan(depth, command, start_speed=speed)
-        else:
-            led_in = plan_from(plan, depth, speed)
-            if led_in is not plan:
-                try:
-                    self._trajectory_for(plan)  # errors name the sender's segments, not ours
-                except CastPlanError as error:
-                    return str(error)
-            plan = led_in
         try:
+            if command is not None:
+                plan = move_plan(depth, command, start_speed=speed)
+            else:
+                led_in = plan_from(plan, depth, speed)
+                if led_in is not plan:
+                    self._trajectory_for(plan)  # errors name the sender's segments, not ours
+                plan = led_in
             trajectory = self._trajectory_for(plan, now)
-        except CastPlanError as error:
-            return str(error)
+        except PLAN_ERRORS as error:
+            return str(error)[:300]
         self.trajectory = trajectory
         self._last_preview = -math.inf  # the controller needs the new plan now
         self._listen_to_depth(False)
@@ -149,29 +193,146 @@ class TrajectoryPublisherNode(SettingsNode):
     def on_depth_command(self, message):
         target = message.data
         top = self.settings[DepthEnvelope].max_depth
+        fields = {'value': target if math.isfinite(target) else str(target)}
         if not (math.isfinite(target) and 0.0 <= target <= top):
             why = f'outside 0 .. {top:g} m' if math.isfinite(target) else 'not a number'
-            self.get_logger().warning(f'depth_command {target!r} m refused: {why}; nothing '
-                                      'changed')
+            self._refuse(f'depth_command {why}', 'depth_command',
+                         f'depth_command {target!r} m refused: {why}; nothing changed', fields)
             return
-        error = self.begin(None, f'depth_command {target:g} m', command=target)
-        if error:
-            self.get_logger().warning(f'depth_command {target:g} m refused: {error}')
+        self._take_command('depth_command', None, target, fields)
 
     def on_cast_plan(self, message):
+        fields = {'plan_hash': plan_digest(message.data)}
         try:
             plan = parse_cast(message.data)
-        except CastPlanError as error:
-            self.get_logger().warning(f'cast_plan refused: {error}; nothing changed')
+        except PLAN_ERRORS as error:
+            self._refuse('cast_plan text', 'cast_plan',
+                         f'cast_plan refused: {str(error)[:300]}; nothing changed', fields)
             return
-        error = self.begin(plan, 'cast_plan')
+        try:
+            self._trajectory_for(plan)  # refused now, so that it supersedes nothing
+        except PLAN_ERRORS as error:
+            self._refuse('cast_plan plan', 'cast_plan',
+                         f'cast_plan refused: {str(error)[:300]}; nothing changed', fields)
+            return
+        self._take_command('cast_plan', plan, None, fields)
+
+    def _refuse(self, kind, topic, text, fields):
+        self.warnings.warn(kind, text)
+        self.report_command(topic, False, text, **fields)
+
+    def _take_command(self, topic, plan, target, fields):
+        """Keep the newest command for the next tick; answer the one it supersedes."""
+        if self._command is not None:
+            self._superseded += 1
+            old_topic, _, _, old_fields = self._command
+            self.report_command(old_topic, False, 'superseded by a newer command before it was '
+                                'acted on', superseded=self._superseded, **old_fields)
+            self.warnings.warn('superseded', f'{self._superseded} command(s) so far superseded '
+                               'by a newer one before they were acted on (commands come faster '
+                               'than publish_period): only the newest runs')
+        self._command = (topic, plan, target, fields)
+
+    def _act_on_command(self, now):
+        topic, plan, target, fields = self._command
+        self._command = None
+        source = f'depth_command {target:g} m' if topic == 'depth_command' else 'cast_plan'
+        if self._paused is not None:
+            self._paused['plan'] = (plan, source, target, False)
+            self.get_logger().warning(f'{source} taken: a latched safety hold is in force, so '
+                                      'it starts when the hold is released')
+            self.report_command(topic, True, 'a latched safety hold is in force: it starts when '
+                                'the hold is released', deferred=True, **fields)
+            return
+        error = self.begin(plan, source, command=target, now=now)
         if error:
-            self.get_logger().warning(f'cast_plan refused: {error}; nothing changed')
+            self._refuse(f'{topic} start', topic, f'{source} refused: {error}; nothing changed',
+                         fields)
+        else:
+            self.report_command(topic, True, plan=self.plan_number, **fields)
+
+    def on_safety(self, message):
+        try:
+            if len(message.data) > MAX_SAFETY_TEXT:
+                raise ValueError('too long')
+            safety = json.loads(message.data)
+            latched = safety['latched']
+            if not isinstance(latched, bool) or not isinstance(safety['state'], str):
+                raise ValueError('latched must be true or false, state text')
+        except (ValueError, TypeError, KeyError, RecursionError) as error:
+            self.warnings.warn('safety', f'winch/safety refused ({error}): {message.data[:80]!r}')
+            return
+        if latched and not self.safety_latched:
+            self.safety_latched = True
+            self._pause(now_seconds(self), safety['state'])
+        elif not latched and self.safety_latched:
+            self.safety_latched = False
+            self._resume(now_seconds(self))
+
+    def _pause(self, now, hold):
+        """Stop the plan's clock: hold the setpoint, keep what is left of the plan."""
+        remaining = None
+        depth = None
+        if self.trajectory is not None:
+            source = self.plan_source
+            source += '' if source.endswith(RESUMED) else RESUMED
+            remaining = (self._remaining_plan(now), source, None, True)
+            depth = self._clamp(self.trajectory.setpoint(now))  # until the payload is heard
+        self._paused = {'depth': depth, 'plan': remaining, 'measured': False, 'since': now}
+        self._listen_to_depth(True)
+        self.get_logger().warning(f'safety hold latched ({hold}): the plan is paused until it is '
+                                  'released')
+        self._last_preview = -math.inf
+        self._publish_state(now)
+
+    def _remaining_plan(self, now):
+        """Return the plan still to run at ``now``: the current segment on, its move re-timed."""
+        trajectory = self.trajectory
+        phase, number = trajectory.phase(now)
+        segments = trajectory.segments
+        index = min(max(number, 1), len(segments)) - 1
+        current = segments[index]
+        if phase == HOLDING:
+            hold = max(current.end_time - now, 0.0)
+        elif phase == DONE:
+            hold = 0.0
+        else:
+            hold = current.hold_time
+        # The interrupted move gets no move_time: it is timed afresh from the limits.
+        rest = [{'depth': s.depth, 'move_time': s.move_time, 'hold_time': s.hold_time}
+                for s in segments[index + 1:]]
+        return {'segments': [{'depth': current.depth, 'hold_time': hold}] + rest}
+
+    def _resume(self, now):
+        paused, self._paused = self._paused, None
+        if paused is None or paused['plan'] is None:
+            self.get_logger().info('safety hold released: no plan to continue')
+            self._publish_state(now)
+            return
+        plan, source, target, remaining = paused['plan']
+        known = self.measured_depth if self.measured_depth is not None else paused['depth']
+        start = None if known is None else (self._clamp(known), 0.0)
+        if remaining:  # then there was a plan, so a depth to hold: start is known
+            plan = dict(plan, start_depth=start[0], start_speed=0.0)  # its first move: a lead-in
+        error = self.begin(plan, source, command=target, now=now, start=start)
+        if error:
+            # Never run on the old plan's clock: no setpoint is safer (the controller holds).
+            self.get_logger().error(f'safety hold released, but the plan cannot continue: '
+                                    f'{error}; no setpoint until a new command')
+            self.trajectory = None
+            self._listen_to_depth(True)
+        else:
+            self.get_logger().info('safety hold released: continuing from '
+                                   f'{self.trajectory.setpoint(now):.3f} m')
+        self._publish_state(now)
 
     def tick(self):
         now = now_seconds(self)
+        if self._command is not None:
+            self._act_on_command(now)
         self._schedule_pending(now)
-        if self._pending is not None and self._pending[2] is not None and now >= self._pending[2]:
+        if (self._pending is not None and self._pending[2] is not None and now >= self._pending[2]
+                and self._paused is None):
             plan, source, _ = self._pending
             error = self.begin(plan, source, now=now)
             if error is None:
@@ -179,10 +340,12 @@ class TrajectoryPublisherNode(SettingsNode):
             else:
                 self.get_logger().warning(f'cast {source} not started yet: {error}',
                                           throttle_duration_sec=2.0)
-        if self.trajectory is None:
+        held = self._paused['depth'] if self._paused is not None else None
+        if self.trajectory is None or (self._paused is not None and held is None):
             return
         publisher = self.settings[PublisherSettings]
-        self.setpoint_pub.publish(Float64(data=self.trajectory.setpoint(now)))
+        self.setpoint_pub.publish(Float64(data=self.trajectory.setpoint(now)
+                                          if held is None else held))
         if now - self._last_preview >= publisher.preview_period * 0.999:
             self.publish_preview(now)
         self._publish_state(now)
@@ -191,7 +354,10 @@ class TrajectoryPublisherNode(SettingsNode):
         publisher = self.settings[PublisherSettings]
         period = publisher.publish_period
         count = int(math.ceil(publisher.preview_time / period))
-        values = self.trajectory.preview(now - period, period, count + 1)  # now, now + period..
+        if self._paused is not None:
+            values = [self._paused['depth']] * (count + 1)
+        else:
+            values = self.trajectory.preview(now - period, period, count + 1)  # now, now + ..
         self.preview_pub.publish(preview_message(values, period))
         self._last_preview = now
 
@@ -212,23 +378,16 @@ class TrajectoryPublisherNode(SettingsNode):
                 throttle_duration_sec=5.0)
 
     def _publish_state(self, now):
-        trajectory = self.trajectory
-        if trajectory is None:
-            state = {'state': WAITING, 'segment': 0, 'segments': 0, 'plan': 0}
-        else:
-            phase, segment = trajectory.phase(now)
-            current = trajectory.segments[max(segment, 1) - 1]
-            state = {'state': phase, 'segment': segment, 'segments': len(trajectory.segments),
-                     'plan': self.plan_number, 'source': self.plan_source,
-                     'target_depth': current.depth, 'hold_start': current.hold_start,
-                     'hold_end': current.end_time, 'plan_start': trajectory.start_time,
-                     'plan_end': trajectory.end_time}
-        key = (state['state'], state['segment'], state['plan'])
+        held = self._paused['depth'] if self._paused is not None else None
+        # While paused, the segment is the one the pause interrupted, not where the clock is.
+        state = cast_state(now if held is None else self._paused['since'], self.trajectory,
+                           self.plan_number, self.plan_source, paused_depth=held)
+        state['time'] = now
+        key = (state['state'], state['segment'], state['plan'], state.get('target_depth'))
         if key == self._state:
             return
         self._state = key
-        state['time'] = now
-        self.state_pub.publish(String(data=json.dumps(state)))
+        self.state_pub.publish(String(data=cast_state_text(state)))
         self.get_logger().info(f'cast state: {state["state"]} segment {state["segment"]}/'
                                f'{state["segments"]} (plan {state["plan"]})')
 
