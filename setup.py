@@ -49,6 +49,7 @@ setup(
             'recorder = tether_mpc.nodes.recorder:main',
             'player = tether_mpc.nodes.player:main',
             'open_loop = tether_mpc.nodes.open_loop:main',
+            'buoy = tether_mpc.nodes.buoy:main',
         ],
     },
 )

@@ -17,11 +17,12 @@ Every shipped run on the running ROS 2 stack and offline, both controllers: how 
 
 Usage::
 
-    python benchmarks/online_vs_offline.py [--modes dmc paper] [--out DIR]
+    python benchmarks/online_vs_offline.py [--modes dmc paper] [--runs deep tank ...] [--out DIR]
 
 Runs ``scripts/run_cast.sh`` for each run and mode (real time: about 7 minutes for all) and the
 offline simulator with the same files, and prints a Markdown table of measured-depth MSE, true
-RMSE, pulses and pulse-rate variation side by side. Defaults ROS_AUTOMATIC_DISCOVERY_RANGE to
+RMSE, pulses and pulse-rate variation side by side (``--runs``: only the runs whose name holds
+one of these words, e.g. ``deep``). Defaults ROS_AUTOMATIC_DISCOVERY_RANGE to
 LOCALHOST and a ROS_DOMAIN_ID of its own.
 """
 
@@ -50,6 +51,8 @@ FIGURES = (('mse_m2', '.2e'), ('rmse_m', '.4f'), ('pulses', '.0f'), ('pulse_rate
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[1])
     parser.add_argument('--modes', nargs='+', default=['dmc', 'paper'])
+    parser.add_argument('--runs', nargs='+', default=[], metavar='WORD',
+                        help='only the runs whose name holds one of these words (default: all)')
     parser.add_argument('--out', help='keep the run folders here')
     args = parser.parse_args()
     out = Path(args.out or tempfile.mkdtemp(prefix='online_vs_offline_'))
@@ -58,6 +61,8 @@ def main():
     print(f'| run | controller | {header} |')
     print('|---|---|' + '---|' * len(FIGURES))
     for name, cast, params, _ in SHIPPED_RUNS:
+        if args.runs and not any(word in name for word in args.runs):
+            continue
         for mode in args.modes:
             run_dir = out / f'{Path(params).stem}_{Path(cast).stem}_{mode}'
             result = subprocess.run(

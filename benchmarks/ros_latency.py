@@ -18,12 +18,15 @@ Benchmark the running stack: pressure-to-command latency and each node's CPU use
 Usage::
 
     python benchmarks/ros_latency.py [--rates 10 50 100] [--seconds 20] [--json FILE]
+        [--layouts processes one_process]
 
 For each control rate it starts the five nodes (all periods set to the rate) and runs the
-tank cast with the identified model. A probe node in this process takes each ``pressure``
+tank cast with the identified model, once as five processes and once in one ``buoy`` process
+(one executor). A probe node in this process takes each ``pressure``
 message's stamp (set by ``sim_plant`` as it publishes) and the arrival of the ``winch/cmd_vel``
 that follows it; the difference is the path pressure -> depth_sensor -> dmc_controller ->
-probe. CPU is each process's user + system time over the measured window, from /proc.
+probe. CPU is each process's user + system time over the measured window, from /proc, and
+their total: the five processes' sum against the one process's.
 Defaults ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID of its own.
 """
 
@@ -43,6 +46,8 @@ import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 TICK = os.sysconf('SC_CLK_TCK')
+# How the five nodes run: as separate processes, or in one (the buoy executable).
+LAYOUTS = ['processes', 'one_process']
 
 
 def cpu_seconds(pid):
@@ -51,12 +56,12 @@ def cpu_seconds(pid):
     return (int(fields[11]) + int(fields[12])) / TICK
 
 
-def measure(rate, seconds, folder):
-    """Run the stack at ``rate`` Hz; return latency and CPU figures."""
+def measure(rate, seconds, folder, one_process=False):
+    """Run the stack at ``rate`` Hz (in one process or five); return latency and CPU figures."""
     from geometry_msgs.msg import Twist
     from sensor_msgs.msg import FluidPressure
-    from tether_mpc.nodes.common import COMMAND_QOS
-    from tether_mpc.nodes.common import SENSOR_QOS
+    from tether_mpc.nodes.qos import COMMAND_QOS
+    from tether_mpc.nodes.qos import SENSOR_QOS
     from tether_mpc.stack import Probe
     from tether_mpc.stack import Stack
 
@@ -66,7 +71,8 @@ def measure(rate, seconds, folder):
             f'trajectory_publisher.publish_period={period!r}']
     namespace = f'/bench{rate}'
     stack = Stack(folder, namespace, cast=str(ROOT / 'config' / 'casts' / 'tank.yaml'),
-                  params=[str(ROOT / 'config' / 'tank.yaml')], sets=sets, start_delay=1.0)
+                  params=[str(ROOT / 'config' / 'tank.yaml')], sets=sets, start_delay=1.0,
+                  one_process=one_process)
     probe = Probe(namespace, 'latency_probe')
     stamps, latencies = [], []
 
@@ -94,12 +100,12 @@ def measure(rate, seconds, folder):
         probe.close()
         stack.stop()
     milliseconds = 1e3 * np.array(latencies)
-    return {'rate_hz': rate, 'commands': int(milliseconds.size),
+    return {'rate_hz': rate, 'layout': LAYOUTS[one_process], 'commands': int(milliseconds.size),
             'expected_commands': int(seconds * rate),
             'latency_median_ms': float(np.median(milliseconds)),
             'latency_p99_ms': float(np.percentile(milliseconds, 99)),
             'latency_max_ms': float(np.max(milliseconds)),
-            'cpu_percent_of_a_core': cpu}
+            'cpu_percent_of_a_core': cpu, 'cpu_total_percent': sum(cpu.values())}
 
 
 def main():
@@ -108,20 +114,29 @@ def main():
     parser.add_argument('--seconds', type=float, default=20.0,
                         help='measured window per rate (the tank cast lasts 28 s)')
     parser.add_argument('--json', help='also write the figures to this file')
+    parser.add_argument('--layouts', nargs='+', choices=LAYOUTS, default=LAYOUTS,
+                        help='five processes, one process, or both')
     args = parser.parse_args()
     print(f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, {os.cpu_count()} cores')
     results = []
     for rate in args.rates:
-        with tempfile.TemporaryDirectory() as folder:
-            result = measure(int(rate), args.seconds, folder)
-        results.append(result)
-        cpu = result['cpu_percent_of_a_core']
-        print(f'{result["rate_hz"]:>4} Hz: latency median {result["latency_median_ms"]:.2f} ms, '
-              f'p99 {result["latency_p99_ms"]:.2f} ms, max {result["latency_max_ms"]:.2f} ms '
-              f'({result["commands"]}/{result["expected_commands"]} commands); CPU % of a core: '
-              + ', '.join(f'{name} {value:.1f}' for name, value in cpu.items()), flush=True)
+        for layout in args.layouts:
+            with tempfile.TemporaryDirectory() as folder:
+                result = measure(int(rate), args.seconds, folder, LAYOUTS.index(layout) == 1)
+            results.append(result)
+            report(result)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))
+
+
+def report(result):
+    """Print one measurement on one line."""
+    cpu = result['cpu_percent_of_a_core']
+    print(f'{result["rate_hz"]:>4} Hz, {result["layout"]}: latency median '
+          f'{result["latency_median_ms"]:.2f} ms, p99 {result["latency_p99_ms"]:.2f} ms, max '
+          f'{result["latency_max_ms"]:.2f} ms ({result["commands"]}/{result["expected_commands"]} '
+          f'commands); CPU % of a core: {result["cpu_total_percent"]:.1f} in all ('
+          + ', '.join(f'{name} {value:.1f}' for name, value in cpu.items()) + ')', flush=True)
 
 
 if __name__ == '__main__':

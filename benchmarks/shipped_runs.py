@@ -14,7 +14,7 @@
 
 
 """
-Both controllers on every shipped run: the README's comparison table, as Markdown.
+Both controllers on every shipped run: the comparison table of docs/benchmarks.md, as Markdown.
 
     .venv/bin/python benchmarks/shipped_runs.py
 """

@@ -7,6 +7,9 @@
     depth_per_pulse: 1.0e-4
     max_pulse_rate: 1500.0
     max_depth: 1.3
+    # The sensor's 5 mm of noise reads the payload up to 1 cm above the surface while it floats
+    # there: a cast that ends at 0 m is not refused its last millimetres on the noise.
+    surface_margin: -0.01
 '/**/sim_plant':
   ros__parameters:
     gain: 1.0e-4

@@ -32,7 +32,12 @@ done
 stack_out_folder "$TETHER_ROOT/out/open_loop/$(date +%Y%m%d-%H%M%S)"
 
 stack_prepare || exit $?
-STACK_NODES=(sim_plant stepper_pfm depth_sensor)   # no controller: open loop
+# Open loop: no controller and no planner; the profile alone drives the winch.
+nodes=()
+for name in "${STACK_NODES[@]}"; do
+    case "$name" in dmc_controller|trajectory_publisher) ;; *) nodes+=("$name") ;; esac
+done
+STACK_NODES=("${nodes[@]}")
 stack_trap_interrupt
 stack_start_nodes
 status=0 failure=""

@@ -11,7 +11,10 @@ plant), a monitor that scores the cast from what the nodes publish, then a clean
 
   scripts/run_cast.sh --cast CAST.yaml [--params P.yaml]... [--set NODE.PARAM=VALUE]...
                       [--namespace NS] [--out DIR] [--start-delay S] [--quiet] [--emulate]
+                      [--one-process]
 
+--one-process: the five nodes in one process (the buoy executable, for small computers),
+logging to DIR/logs/buoy.log.
 --emulate: the firmware emulator's stepper and sensor boards on pseudo-terminals instead of
 sim_plant, so stepper_pfm and depth_sensor run through their serial code.
 Output in DIR (default out/runs/<time>): params.yaml and cast.yaml (exactly what ran),
@@ -32,6 +35,7 @@ while [ $# -gt 0 ]; do
         --start-delay) start_delay="${2:?--start-delay needs seconds}"; shift 2 ;;
         --quiet) quiet=(--quiet); shift ;;
         --emulate) STACK_EMULATE=1; shift ;;
+        --one-process) STACK_ONE_PROCESS=1; shift ;;
         -h|--help) usage ;;
         *) echo "run_cast.sh: unknown argument $1" >&2; usage ;;
     esac

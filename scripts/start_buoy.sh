@@ -9,10 +9,11 @@ usage() {
 Start one buoy's stack (simulated plant, or the emulated boards) for manual use, until Ctrl-C.
 
   scripts/start_buoy.sh [--namespace NS] [--params P.yaml]... [--set NODE.PARAM=VALUE]...
-                        [--out DIR] [--emulate]
+                        [--out DIR] [--emulate] [--one-process]
 
 Then, from another shell: scripts/send.sh [--namespace NS] --depth 2.0 (or --cast FILE).
 Logs go to DIR/logs (default out/buoys/<namespace>), the recording to DIR/bag-<time>.
+--one-process: the five nodes in one process (the buoy executable, for small computers).
 Ctrl-C stops the motor first. If a node exits, the rest are stopped (motor first) and the
 script exits 1 naming it; if only the recorder exits, the winch goes on without a recording
 (recorder.on_failure says whether the recorder stops the winch first).
@@ -25,6 +26,7 @@ while [ $# -gt 0 ]; do
     if [ "$STACK_SHIFT" -gt 0 ]; then shift "$STACK_SHIFT"; continue; fi
     case "$1" in
         --emulate) STACK_EMULATE=1; shift ;;
+        --one-process) STACK_ONE_PROCESS=1; shift ;;
         -h|--help) usage ;;
         *) echo "start_buoy.sh: unknown argument $1" >&2; usage ;;
     esac

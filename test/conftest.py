@@ -49,6 +49,12 @@ def stacks():
             item.close()
 
 
+@pytest.fixture(params=[False, True], ids=['processes', 'one_process'])
+def one_process(request):
+    """Run the test twice: the five nodes as separate processes, then in one buoy process."""
+    return request.param
+
+
 @pytest.fixture
 def start_stack(stacks, tmp_path):
     """Return ``start(namespace, **Stack arguments)``: a stack and a probe in ``namespace``."""

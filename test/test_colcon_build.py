@@ -27,6 +27,9 @@ ROOT = Path(__file__).resolve().parents[1]
 COLCON = Path(sys.executable).with_name('colcon')
 
 
+# slow: a whole colcon build; ros: it also starts a node (stepper_pfm) from the install tree.
+@pytest.mark.slow
+@pytest.mark.ros
 @pytest.mark.skipif(not COLCON.exists(), reason='colcon is installed by scripts/test.sh')
 def test_colcon_build_installs_executables_and_the_ament_index_marker(tmp_path):
     source = tmp_path / 'src' / 'tether_mpc'

@@ -40,7 +40,7 @@ TANK = ['/**.depth_per_pulse=1.0e-4', 'sim_plant.gain=1.0e-4',
 def test_paper_mode_is_unweighted_least_squares_clipped():
     settings = dmc.DmcSettings(mode=dmc.PAPER, prediction_horizon=20, control_horizon=3)
     estimator, controller = dmc.build(settings, LIMITS)
-    estimate = estimator.step(0.0, 0.0)
+    estimate = estimator.step(0.0, 0.0, settings.control_period)
     reference = np.linspace(0.0005, 0.01, 20)
     a = dynamic_matrix(dmc.model_for(settings, LIMITS), 20, consecutive_move_times(3))
     moves = np.linalg.solve(a.T @ a, a.T @ (reference - estimate.prediction[1:]))
@@ -52,11 +52,13 @@ def test_paper_mode_is_unweighted_least_squares_clipped():
 def test_paper_estimator_takes_the_whole_offset_and_truncates_the_ramp():
     settings = dmc.DmcSettings(mode=dmc.PAPER, prediction_horizon=10, control_horizon=2)
     estimator = dmc.PredictionEstimator(settings, dmc.model_for(settings, LIMITS), 1.0)
-    estimate = estimator.step(1.03, 0.0)
+    estimate = estimator.step(1.03, 0.0, settings.control_period)
     assert estimate.prediction == pytest.approx(np.full(11, 1.03))
     estimator.predict(100.0)  # one period at 100 Hz: ramps 0.5 mm per period ahead
     p = estimator.estimate().prediction
     assert p[-1] == p[-2]  # truncated: the paper's fake steady state
+    with pytest.raises(ValueError, match='one control period'):
+        estimator.step(1.03, 0.0, 2.0 * settings.control_period)  # the model is sampled
 
 
 def test_dmc_estimator_continues_the_ramp_and_filters_noise():
@@ -87,12 +89,14 @@ def test_unconstrained_step_is_the_precomputed_gain():
     estimate = estimator.estimate()
     reference = np.full(50, 0.001)
     rate = controller.step(estimate, reference)
-    assert rate == pytest.approx(controller._gain[0] @ (reference - estimate.prediction[1:]))
+    moves = controller.unconstrained_moves(reference - estimate.prediction[1:])
+    assert rate == pytest.approx(moves[0])
     assert controller.solves['unconstrained'] == 1 and controller.solves['qp'] == 0
 
 
 def _objective(controller, error, moves):
-    return 0.5 * moves @ controller._hessian @ moves - (controller._weighted_a @ error) @ moves
+    hessian, linear, _ = controller.qp_problem(error)
+    return 0.5 * moves @ hessian @ moves + linear @ moves
 
 
 def test_constrained_step_is_optimal_and_inside_the_limits():
@@ -109,8 +113,8 @@ def test_constrained_step_is_optimal_and_inside_the_limits():
     error = reference - estimate.prediction[1:]
     nu = settings.control_horizon
     upper = np.concatenate([np.full(nu, max_move), np.full(nu, 1500.0)])
-    solution, _, flag, _ = daqp.solve(controller._hessian, -(controller._weighted_a @ error),
-                                      controller._cumulative, upper, -upper)
+    hessian, linear, cumulative = controller.qp_problem(error)
+    solution, _, flag, _ = daqp.solve(hessian, linear, cumulative, upper, -upper)
     assert flag >= 1 and solution[0] == pytest.approx(rate)
     best = _objective(controller, error, solution)
     rng = np.random.default_rng(3)
@@ -145,7 +149,9 @@ def test_commanded_rate_never_exceeds_the_limits(mode):
 @pytest.mark.parametrize('factor', [0.5, 0.7, 1.4, 2.0])
 def test_dmc_holds_without_drift_or_oscillation_under_gain_error(factor):
     plan = {'segments': [{'depth': 0.8, 'move_time': 8.0, 'hold_time': 60.0}]}
-    overrides = TANK + [f'sim_plant.gain={1e-4 * factor}']
+    # The winch counts cable at the nominal gain, so the cable-out limit (max_depth) would stop
+    # a plant that pays out less per pulse short of the target: raise it as the README says.
+    overrides = TANK + [f'sim_plant.gain={1e-4 * factor}', 'stepper_pfm.max_cable_out=2.6']
     run = simulate(plan, collect_parameters([], overrides), dmc.DMC)
     last = run.time > run.time[-1] - 30.0
     error = run.true_depth[last] - 0.8
@@ -160,7 +166,7 @@ def test_raw_noisy_step_response_degrades_paper_tracking():
     # Open-loop test at 500 Hz on the tank plant with 5 mm noise, as the paper recorded it.
     period, horizon = 0.05, 150
     plant = WinchPlant(PlantSettings(gain=1e-4, noise_std=0.005, seed=7), LIMITS, period)
-    depth = [plant.measured_depth] + [plant.step(500.0) for _ in range(horizon)]
+    depth = [plant.measured_depth] + [plant.step(500.0, period) for _ in range(horizon)]
     noisy = StepResponse.from_samples(depth, 500.0, period)
     plan = {'segments': [{'depth': 0.5, 'move_time': 8.0, 'hold_time': 5.0},
                          {'depth': 0.25, 'move_time': 4.0, 'hold_time': 8.0}]}

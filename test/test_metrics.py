@@ -13,10 +13,7 @@
 # limitations under the License.
 
 
-"""Run metrics against hand-computed values, and the core's independence from ROS."""
-
-import ast
-from pathlib import Path
+"""Run metrics against hand-computed values."""
 
 import pytest
 
@@ -46,18 +43,3 @@ def test_metrics_by_hand():
 def test_mismatched_arrays_are_refused():
     with pytest.raises(ValueError, match='one length'):
         summarize([0.0, 1.0], [0.0], [0.0, 1.0], [0.0, 0.0], 1500.0)
-
-
-def test_the_core_never_imports_ros():
-    core = Path(__file__).resolve().parents[1] / 'tether_mpc' / 'core'
-    for path in core.glob('*.py'):
-        for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
-            names = []
-            if isinstance(node, ast.Import):
-                names = [alias.name for alias in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.module:
-                names = [node.module]
-            for name in names:
-                root = name.split('.')[0]
-                assert root not in {'rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs',
-                                    'rosbags'}, f'{path.name} imports {name}'

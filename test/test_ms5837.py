@@ -89,3 +89,10 @@ def test_tare_moves_the_surface_reference():
         converter.tare(float('nan'))
     with pytest.raises(SensorError, match='finite'):
         converter.depth(float('nan'))
+
+
+def test_run_time_settings_go_through_retune():
+    converter = DepthConverter()
+    converter.retune(DepthSettings(fluid_density=997.0, surface_pressure=100000.0))
+    assert converter.pascal_per_metre == pytest.approx(997.0 * 9.80665)
+    assert converter.depth(100000.0) == 0.0

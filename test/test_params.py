@@ -112,12 +112,12 @@ def test_a_rendered_file_reads_back_to_the_same_parameters(tmp_path):
     assert read_parameter_file(path) == merged
 
 
-def test_the_readme_parameter_table_is_what_the_code_declares():
+def test_the_documented_parameter_table_is_what_the_code_declares():
     from tether_mpc.params import parameters_markdown
-    readme = (CONFIG.parent / 'README.md').read_text()
-    table = readme.split('<!-- parameters -->\n')[1].split('<!-- /parameters -->')[0]
+    page = (CONFIG.parent / 'docs' / 'parameters.md').read_text()
+    table = page.split('<!-- parameters -->\n')[1].split('<!-- /parameters -->')[0]
     assert table == parameters_markdown(), (
-        'regenerate the README table: python -m tether_mpc.params --markdown')
+        'regenerate the table in docs/parameters.md: python -m tether_mpc.params --markdown')
 
 
 def test_each_table_row_describes_that_nodes_own_parameter():

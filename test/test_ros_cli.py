@@ -32,10 +32,11 @@ import pytest
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
-from tether_mpc.nodes.common import COMMAND_QOS
-from tether_mpc.nodes.common import SENSOR_QOS
+from tether_mpc.nodes.qos import COMMAND_QOS
+from tether_mpc.nodes.qos import SENSOR_QOS
 from tether_mpc.stack import executable
 from tether_mpc.stack import last
+from tether_mpc.stack import NODES
 from tether_mpc.stack import Probe
 from tether_mpc.stack import processes_of
 from tether_mpc.stack import ros_env
@@ -46,7 +47,6 @@ pytestmark = pytest.mark.ros
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config'
-NODES = ('sim_plant', 'stepper_pfm', 'depth_sensor', 'dmc_controller', 'trajectory_publisher')
 
 
 def _wait_for_exit(pids, timeout):
@@ -66,8 +66,8 @@ def _alive(pid):
 
 
 def test_use_sim_time_is_refused_on_every_node_mid_move_and_the_winch_still_obeys(
-        stacks, start_stack, tmp_path):
-    stack, probe = start_stack('/clock_test')
+        stacks, start_stack, tmp_path, one_process):
+    stack, probe = start_stack('/clock_test', one_process=one_process)
     true_depth = probe.record(Float64, 'sim/true_depth', SENSOR_QOS)
     setpoints = probe.record(Float64, 'depth_setpoint', COMMAND_QOS)
     command = probe.publisher(Float64, 'depth_command', COMMAND_QOS)
@@ -159,6 +159,46 @@ def test_node_executables_answer_help_and_refuse_stray_arguments():
     stray = subprocess.run([executable('dmc_controller'), 'oops'], capture_output=True,
                            text=True, timeout=60, env=ros_env())
     assert stray.returncode == 2 and 'unknown argument(s) oops' in stray.stderr
+    # The one-process buoy runs the stack's nodes, and answers the same way.
+    from tether_mpc.nodes.buoy import BUOY_NODES
+    assert sorted(cls.NAME for cls in BUOY_NODES) == sorted(NODES)
+    shown = subprocess.run([executable('buoy'), '--help'], capture_output=True, text=True,
+                           timeout=60, env=ros_env())
+    assert shown.returncode == 0 and 'usage: ros2 run tether_mpc buoy' in shown.stdout
+    stray = subprocess.run([executable('buoy'), 'oops'], capture_output=True, text=True,
+                           timeout=60, env=ros_env())
+    assert stray.returncode == 2 and 'unknown argument(s) oops' in stray.stderr
+
+
+def test_a_settings_node_takes_a_context_namespace_and_overrides_as_rclpy_nodes_do():
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter as RclpyParameter
+    from tether_mpc.core.settings import DepthEnvelope
+    from tether_mpc.nodes.dmc_controller import DmcControllerNode
+    from tether_mpc.nodes.settings_node import StartupError
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        node = DmcControllerNode(context=context, namespace='/in_process',
+                                 parameter_overrides=[RclpyParameter('max_depth', value=8)])
+        try:
+            # An integer for a double setting is the double, as in a parameter file.
+            assert node.settings[DepthEnvelope].max_depth == 8.0
+            assert node.get_parameter('max_depth').type_ == RclpyParameter.Type.DOUBLE
+            assert node.get_namespace() == '/in_process'
+            with pytest.raises(StartupError, match='already running'):
+                DmcControllerNode(context=context, namespace='/in_process')
+        finally:
+            node.destroy_node()
+        with pytest.raises(StartupError, match=r'unknown parameter\(s\) bogus'):
+            DmcControllerNode(context=context, namespace='/in_process_2',
+                              parameter_overrides=[RclpyParameter('bogus', value=1)])
+        with pytest.raises(StartupError, match='control_horizon: 500 moves is above'):
+            DmcControllerNode(context=context, namespace='/in_process_3',
+                              cli_args=['--ros-args', '-p', 'control_horizon:=500'])
+    finally:
+        rclpy.try_shutdown(context=context)
 
 
 # A stand-in for ros2cli, as the real one behaves: `ros2 pkg prefix` names the install and
@@ -195,7 +235,7 @@ def _ros2_install(tmp_path):
     (tmp_path / 'ros2run.py').write_text(ROS2RUN)
     (bin_dir / 'ros2').write_text(ROS2)
     (bin_dir / 'python3').symlink_to(sys.executable)
-    for name in NODES + ('recorder', 'cast_monitor', 'winch_command'):
+    for name in NODES + ('buoy', 'recorder', 'cast_monitor', 'winch_command'):
         launcher = lib / name
         launcher.write_text(f'#!/bin/sh\nexec {sys.executable} {tmp_path / "ros2run.py"} '
                             f'{executable(name)} "$@"\n')

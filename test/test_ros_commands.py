@@ -33,10 +33,10 @@ from std_msgs.msg import String
 from tether_mpc.core.cast_state import PAUSED
 from tether_mpc.core.trajectory import DONE
 from tether_mpc.core.trajectory import MOVING
-from tether_mpc.nodes.common import COMMAND_QOS
-from tether_mpc.nodes.common import COMMAND_QUEUE_QOS
-from tether_mpc.nodes.common import LATCHED_QOS
-from tether_mpc.nodes.common import SENSOR_QOS
+from tether_mpc.nodes.qos import COMMAND_QOS
+from tether_mpc.nodes.qos import COMMAND_QUEUE_QOS
+from tether_mpc.nodes.qos import LATCHED_QOS
+from tether_mpc.nodes.qos import SENSOR_QOS
 from tether_mpc.stack import executable
 from tether_mpc.stack import last
 from tether_mpc.stack import Probe

@@ -34,17 +34,17 @@ from std_msgs.msg import Float64MultiArray
 from std_msgs.msg import MultiArrayDimension
 from std_msgs.msg import String
 
-from tether_mpc.nodes.common import COMMAND_QOS
-from tether_mpc.nodes.common import LATCHED_QOS
-from tether_mpc.nodes.common import SENSOR_QOS
+from tether_mpc.nodes.qos import COMMAND_QOS
+from tether_mpc.nodes.qos import LATCHED_QOS
+from tether_mpc.nodes.qos import SENSOR_QOS
 from tether_mpc.nodes.topics import STACK_TOPICS
 from tether_mpc.stack import last
+from tether_mpc.stack import NODES
 from tether_mpc.stack import Probe
 from tether_mpc.stack import Stack
 
 pytestmark = pytest.mark.ros
 
-NODES = ('sim_plant', 'stepper_pfm', 'depth_sensor', 'dmc_controller', 'trajectory_publisher')
 NAMESPACE = '/fuzz'
 MAX_DEPTH = 10.0  # the shipped envelope
 NUMBERS = (math.nan, math.inf, -math.inf, 1e308, -1e308, 1e-320, -0.0, 4e9, -4e9)

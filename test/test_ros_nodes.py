@@ -34,14 +34,15 @@ from rcl_interfaces.srv import SetParameters
 from std_msgs.msg import Float64
 from std_msgs.msg import String
 from tether_mpc.core.trajectory import DONE
-from tether_mpc.nodes.common import COMMAND_QOS
-from tether_mpc.nodes.common import LATCHED_QOS
-from tether_mpc.nodes.common import SENSOR_QOS
+from tether_mpc.nodes.qos import COMMAND_QOS
+from tether_mpc.nodes.qos import LATCHED_QOS
+from tether_mpc.nodes.qos import SENSOR_QOS
 from tether_mpc.params import collect_parameters
 from tether_mpc.params import load_cast
 from tether_mpc.sim import simulate
 from tether_mpc.stack import executable
 from tether_mpc.stack import last
+from tether_mpc.stack import node_log
 from tether_mpc.stack import Probe
 from tether_mpc.stack import processes_of
 from tether_mpc.stack import ros_env
@@ -54,11 +55,12 @@ ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config'
 
 
-def test_tank_cast_on_the_running_stack_is_tracked_and_agrees_with_offline(tmp_path):
+def test_tank_cast_on_the_running_stack_is_tracked_and_agrees_with_offline(
+        tmp_path, one_process):
     out = tmp_path / 'run'
     result = run_cast_script('--cast', str(CONFIG / 'casts' / 'tank.yaml'), '--params',
                              str(CONFIG / 'tank.yaml'), '--out', str(out),
-                             '--start-delay', '1.5')
+                             '--start-delay', '1.5', *(['--one-process'] if one_process else []))
     assert result.returncode == 0, result.stdout + result.stderr
     online = json.loads((out / 'summary.json').read_text())
     offline = simulate(load_cast(CONFIG / 'casts' / 'tank.yaml'),
@@ -81,16 +83,16 @@ def test_tank_cast_on_the_running_stack_is_tracked_and_agrees_with_offline(tmp_p
     assert replayed['mse_m2'] == pytest.approx(online['mse_m2'], rel=0.1)
     # Every node stopped, the motor first.
     assert 'all nodes stopped' in result.stdout
-    assert 'motor stopped' in (out / 'logs' / 'stepper_pfm.log').read_text()
+    assert 'motor stopped' in node_log(out / 'logs', 'stepper_pfm')
     assert processes_of(out) == []
     # The monitor's summary reached the script's output (its log existed before the follower).
     assert '"mse_m2"' in result.stdout
 
 
 def test_a_depth_command_mid_move_turns_smoothly_and_refused_commands_change_nothing(
-        stacks, start_stack, tmp_path):
-    stack, probe = start_stack('/cmd_test',
-                               sets=['sim_plant.noise_std=0.002'])
+        stacks, start_stack, tmp_path, one_process):
+    stack, probe = start_stack('/cmd_test', sets=['sim_plant.noise_std=0.002'],
+                               one_process=one_process)
     setpoints = probe.record(Float64, 'depth_setpoint', COMMAND_QOS)
     true_depth = probe.record(Float64, 'sim/true_depth', SENSOR_QOS)
     states = probe.record(String, 'cast_state', LATCHED_QOS, lambda m: json.loads(m.data))
@@ -294,16 +296,17 @@ def test_depth_sensor_publishes_only_plausible_readings_and_tares_on_request(sta
     assert 'tared: surface pressure 100000.0 Pa' in stack.log('depth_sensor')
 
 
-def test_ctrl_c_during_a_cast_stops_the_motor_first_and_leaves_no_process(tmp_path):
+def test_ctrl_c_during_a_cast_stops_the_motor_first_and_leaves_no_process(
+        tmp_path, one_process):
     out = tmp_path / 'run'
     script = start_cast_script(out, '--cast', str(CONFIG / 'casts' / 'deep.yaml'),
-                               '--start-delay', '0.5')
+                               '--start-delay', '0.5', *(['--one-process'] if one_process else []))
     time.sleep(1.0)  # mid-descent
     script.send_signal(signal.SIGINT)
     output, _ = script.communicate(timeout=30)
     assert script.returncode == 130, output
     assert output.index('stopping the motor first') < output.index('all nodes stopped')
-    assert 'motor stopped' in (out / 'logs' / 'stepper_pfm.log').read_text()
+    assert 'motor stopped' in node_log(out / 'logs', 'stepper_pfm')
     assert processes_of(out) == []
 
 

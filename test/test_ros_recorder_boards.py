@@ -33,9 +33,9 @@ from tether_mpc.emulator import PROM
 from tether_mpc.emulator import raw_for
 from tether_mpc.emulator import SensorBoard
 from tether_mpc.emulator import StepperBoard
-from tether_mpc.nodes.common import COMMAND_QOS
-from tether_mpc.nodes.common import LATCHED_QOS
-from tether_mpc.nodes.common import SENSOR_QOS
+from tether_mpc.nodes.qos import COMMAND_QOS
+from tether_mpc.nodes.qos import LATCHED_QOS
+from tether_mpc.nodes.qos import SENSOR_QOS
 from tether_mpc.nodes.recorder import RECORDING_FAILED
 from tether_mpc.stack import last
 from tether_mpc.stack import Probe

@@ -34,11 +34,11 @@ from std_msgs.msg import String
 from tether_mpc.core.safety import CABLE
 from tether_mpc.core.safety import OPERATOR
 from tether_mpc.core.safety import OVERRUN
-from tether_mpc.nodes.common import COMMAND_QOS
-from tether_mpc.nodes.common import LATCHED_QOS
-from tether_mpc.nodes.common import preview_message
-from tether_mpc.nodes.common import RESULT_QOS
-from tether_mpc.nodes.common import SENSOR_QOS
+from tether_mpc.nodes.preview import preview_message
+from tether_mpc.nodes.qos import COMMAND_QOS
+from tether_mpc.nodes.qos import LATCHED_QOS
+from tether_mpc.nodes.qos import RESULT_QOS
+from tether_mpc.nodes.qos import SENSOR_QOS
 from tether_mpc.stack import last
 
 pytestmark = pytest.mark.ros

@@ -29,8 +29,8 @@ from tether_mpc.sim import main
 from tether_mpc.sim import simulate
 
 SHIPPED = {name: (table2, runs) for name, table2, runs in run_shipped()}
-# Paper mode is at the time-optimal bound on this run (see README, "Where the targets are not
-# met"): dmc must still beat it, but half its MSE, and a tenth of its pulse-rate variation
+# Paper mode is at the time-optimal bound on this run (docs/benchmarks.md, "Where the targets
+# are not met"): dmc must still beat it, but half its MSE, and a tenth of its pulse-rate variation
 # with four full-speed corrections to make, are out of physical reach. The figures reached
 # are pinned so that a regression fails.
 AT_PHYSICAL_BOUND = {'tank test 3, displacements'}
@@ -48,6 +48,23 @@ def test_dmc_beats_the_paper_on_every_shipped_run(name):
         assert ratio['pulse_rate_tv_ratio'] <= 0.1
     if table2 is not None:
         assert runs[DMC].summary['mse_m2'] < table2
+
+
+def test_the_deep_cast_holds_at_max_depth_offline_as_the_running_stack_does():
+    # The winch driver runs between the controller and the plant offline too: at the 10 m hold
+    # its envelope refuses paying out further, so the payload does not sag below max_depth.
+    from tether_mpc.params import collect_parameters
+    from tether_mpc.params import config_dir
+    from tether_mpc.params import load_cast
+    folder = config_dir()
+    for mode in (DMC, PAPER):
+        run = simulate(load_cast(folder / 'casts/deep.yaml'),
+                       collect_parameters([folder / 'bench.yaml']), controller=mode)
+        assert run.true_depth.max() <= 10.0 + 0.03, mode
+        first_hold = (run.time >= 16.0) & (run.time < 21.0)
+        assert abs(run.true_depth[first_hold] - 10.0).max() < 0.05, mode
+        reasons = ' '.join(reason for _, reason in run.safety_holds)
+        assert 'at the maximum depth' in reasons or 'at the cable-out limit' in reasons
 
 
 def test_paper_mode_thrashes_between_the_limits_on_noisy_depth():

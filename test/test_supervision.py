@@ -12,11 +12,10 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Sensor plausibility, watchdogs, drum geometry and preview resampling (no ROS)."""
+"""Sensor plausibility, tare checks, watchdogs and drum geometry (no ROS)."""
 
 import math
 
-import numpy as np
 import pytest
 from tether_mpc.core.settings import SettingsError
 from tether_mpc.core.settings import WinchLimits
@@ -24,11 +23,6 @@ from tether_mpc.core.supervision import PressureCheck
 from tether_mpc.core.supervision import SensorCheckSettings
 from tether_mpc.core.supervision import StepperSettings
 from tether_mpc.core.supervision import Watchdog
-from tether_mpc.core.trajectory import CastPlanError
-from tether_mpc.core.trajectory import move_plan
-from tether_mpc.core.trajectory import resample_preview
-from tether_mpc.core.trajectory import Trajectory
-from tether_mpc.core.trajectory import TrajectorySettings
 
 RHO_G = 1029.0 * 9.80665
 SURFACE = 101325.0
@@ -78,40 +72,6 @@ def test_drum_geometry_sets_cable_per_pulse_and_zero_diameter_uses_depth_per_pul
     assert drum.cable_per_pulse(limits) == pytest.approx(math.pi * 0.1 / 24000)
 
 
-def test_preview_resampling_shifts_onto_the_controllers_grid():
-    values = np.arange(10) * 0.1  # a ramp, 0.05 s apart
-    got = resample_preview(values, 0.05, 0.02, 0.05, 4)
-    assert got == pytest.approx([0.14, 0.24, 0.34, 0.44])
-    assert resample_preview(values, 0.05, 0.0, 0.1, 8)[-1] == pytest.approx(0.9)  # held
-
-
-def test_a_move_that_starts_in_motion_is_smooth_and_within_the_limits():
-    limits = WinchLimits()
-    settings = TrajectorySettings()
-    going_down = Trajectory(move_plan(1.0, 3.0), limits, settings)
-    t = 1.0
-    depth, speed = going_down.setpoint(t), going_down.speed(t)
-    assert speed > 0.3
-    turn = Trajectory(move_plan(depth, 0.5, start_speed=speed), limits, settings, start_time=t)
-    times = t + np.linspace(0.0, turn.duration, 2001)
-    values = turn.setpoint(times)
-    assert turn.setpoint(t) == pytest.approx(depth) and turn.speed(t) == pytest.approx(speed)
-    assert values[-1] == 0.5 and turn.speed(times[-1]) == 0.0
-    speeds = np.gradient(values, times)
-    accels = np.gradient(speeds, times)
-    assert np.max(np.abs(speeds)) <= turn.max_speed * 1.01
-    assert np.max(np.abs(accels[5:-5])) <= turn.max_accel * 1.02
-    assert values.max() > depth  # it carries on down before turning
-
-
-def test_turning_round_past_the_depth_range_is_refused():
-    limits = WinchLimits()
-    with pytest.raises(CastPlanError, match='turning round'):
-        Trajectory(move_plan(9.9, 5.0, start_speed=0.5), limits, TrajectorySettings())
-    with pytest.raises(CastPlanError, match='start_speed'):
-        Trajectory(move_plan(1.0, 2.0, start_speed=5.0), limits, TrajectorySettings())
-
-
 def test_a_tare_is_refused_where_the_payload_cannot_be_at_the_surface():
     from tether_mpc.core.supervision import tare_refusal
     settings = SensorCheckSettings()  # 0.3 m cable, 5000 Pa change, 0.1 m spread
@@ -137,3 +97,15 @@ def test_a_tare_is_refused_where_the_payload_cannot_be_at_the_surface():
 def test_an_absurd_pressure_is_refused_in_a_short_line():
     refusal = PressureCheck(SensorCheckSettings(), RHO_G).check(0.0, 1e300)
     assert refusal[0] == 'out of range' and len(refusal[1]) < 120  # was 300 digits long
+
+
+def test_run_time_settings_go_through_retune():
+    watchdog = Watchdog(0.25)
+    watchdog.feed(1.0)
+    watchdog.retune(1.0)
+    assert not watchdog.expired(1.9) and watchdog.expired(2.1)
+    check = PressureCheck(SensorCheckSettings(), RHO_G)
+    assert check.check(0.0, pressure(1.0)) is None
+    check.retune(SensorCheckSettings(max_vertical_speed=0.1, jump_margin=0.0), RHO_G)
+    assert check.check(1.0, pressure(2.0))[0] == 'jump'  # 1 m in 1 s is now too fast
+    assert check.pascal_per_metre == RHO_G

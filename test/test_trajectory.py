@@ -30,6 +30,7 @@ from tether_mpc.core.trajectory import minimum_move_time
 from tether_mpc.core.trajectory import move_plan
 from tether_mpc.core.trajectory import MOVING
 from tether_mpc.core.trajectory import plan_from
+from tether_mpc.core.trajectory import resample_preview
 from tether_mpc.core.trajectory import Trajectory
 from tether_mpc.core.trajectory import TrajectorySettings
 
@@ -124,7 +125,7 @@ def test_a_plan_from_elsewhere_is_led_in_from_where_the_setpoint_is():
     assert trajectory.final_depth == 4.0
     # Still moving up at 0.1 m/s: the lead-in turns from that speed, without a kink.
     moving = Trajectory(plan_from(plan, 2.0, -0.1), LIMITS)
-    assert moving.speed(0.0) == pytest.approx(-0.1)
+    assert moving.depth_rate(0.0) == pytest.approx(-0.1)
     assert moving.setpoint(0.0) == pytest.approx(2.0)
     # A malformed plan is passed on untouched, for the Trajectory to name its fault.
     for bad in ([1, 2], {'segments': 'x'}, {'start_depth': 'top', 'segments': []}):
@@ -161,7 +162,7 @@ def test_a_move_too_short_to_time_is_no_move():
         assert trajectory.duration == 0.0
         times = np.linspace(-1.0, 1.0, 21)
         assert np.all(np.isfinite(trajectory.setpoint(times)))
-        assert np.all(trajectory.speed(times) == 0.0)
+        assert np.all(trajectory.depth_rate(times) == 0.0)
 
 
 def test_a_refusal_quotes_only_a_short_prefix_of_the_value():
@@ -185,7 +186,7 @@ def _runs_or_is_refused(plan):
         return
     times = np.linspace(trajectory.start_time - 1.0, trajectory.end_time + 1.0, 41)
     assert np.all(np.isfinite(trajectory.setpoint(times)))
-    assert np.all(np.isfinite(trajectory.speed(times)))
+    assert np.all(np.isfinite(trajectory.depth_rate(times)))
     assert np.all((trajectory.setpoint(times) >= -1e-9) & (trajectory.setpoint(times) <= 10.0))
 
 
@@ -211,3 +212,37 @@ def test_single_moves_run_or_are_refused_from_any_depth_to_any_depth():
             for speed in (0.0, 0.5, -0.5, 1e-320, math.nan):
                 _runs_or_is_refused(move_plan(start, target, start_speed=speed))
                 _runs_or_is_refused(move_plan(start, target, 1e-300, 1e308, speed))
+
+
+def test_preview_resampling_shifts_onto_the_controllers_grid():
+    values = np.arange(10) * 0.1  # a ramp, 0.05 s apart
+    got = resample_preview(values, 0.05, 0.02, 0.05, 4)
+    assert got == pytest.approx([0.14, 0.24, 0.34, 0.44])
+    assert resample_preview(values, 0.05, 0.0, 0.1, 8)[-1] == pytest.approx(0.9)  # held
+
+
+def test_a_move_that_starts_in_motion_is_smooth_and_within_the_limits():
+    limits = WinchLimits()
+    settings = TrajectorySettings()
+    going_down = Trajectory(move_plan(1.0, 3.0), limits, settings)
+    t = 1.0
+    depth, speed = going_down.setpoint(t), going_down.depth_rate(t)
+    assert speed > 0.3
+    turn = Trajectory(move_plan(depth, 0.5, start_speed=speed), limits, settings, start_time=t)
+    times = t + np.linspace(0.0, turn.duration, 2001)
+    values = turn.setpoint(times)
+    assert turn.setpoint(t) == pytest.approx(depth) and turn.depth_rate(t) == pytest.approx(speed)
+    assert values[-1] == 0.5 and turn.depth_rate(times[-1]) == 0.0
+    speeds = np.gradient(values, times)
+    accels = np.gradient(speeds, times)
+    assert np.max(np.abs(speeds)) <= turn.max_speed * 1.01
+    assert np.max(np.abs(accels[5:-5])) <= turn.max_accel * 1.02
+    assert values.max() > depth  # it carries on down before turning
+
+
+def test_turning_round_past_the_depth_range_is_refused():
+    limits = WinchLimits()
+    with pytest.raises(CastPlanError, match='turning round'):
+        Trajectory(move_plan(9.9, 5.0, start_speed=0.5), limits, TrajectorySettings())
+    with pytest.raises(CastPlanError, match='start_speed'):
+        Trajectory(move_plan(1.0, 2.0, start_speed=5.0), limits, TrajectorySettings())

@@ -44,6 +44,7 @@ from .core.ms5837 import compensate
 from .core.ms5837 import crc4
 from .core.ms5837 import DepthConverter
 from .core.ms5837 import DepthSettings
+from .core.node_settings import PlantNodeSettings
 from .core.plant import PlantSettings
 from .core.plant import WinchPlant
 from .core.protocol import decode
@@ -54,7 +55,6 @@ from .core.protocol import ProtocolError
 from .core.protocol import Sequence
 from .core.settings import SettingsError
 from .core.settings import WinchLimits
-from .core.supervision import PlantNodeSettings
 from .params import collect_parameters
 from .params import node_settings
 
@@ -228,7 +228,7 @@ class Emulator:
         """Serve both boards, run the plant one period, send the sensor's reading."""
         self.stepper.poll()
         self.sensor.poll()
-        measured = self.plant.step(self.stepper.advance(self.period))
+        measured = self.plant.step(self.stepper.advance(self.period), self.period)
         self.sensor.emit(self.water.pressure(measured))
 
     def run(self, stop, faults=()):

@@ -14,12 +14,12 @@
 
 
 """
-ROS 2 parameter files for the nodes and the offline simulator, read without ROS.
+Parameter and cast files without ROS: read and checked; the defaults file and table made.
 
 A parameter file is keyed by node name, each with ``ros__parameters``; the wildcard key ``/**``
 applies to every node (the winch limits live there, since several nodes need them), and a
 node's own section overrides it, as ``--params-file`` does in ROS 2. Which settings classes a
-node's parameters fill is declared once here, in :data:`NODE_SETTINGS`.
+node's parameters fill is declared once, in :data:`tether_mpc.core.node_settings.NODE_SETTINGS`.
 """
 
 from pathlib import Path
@@ -28,30 +28,17 @@ import sys
 
 import yaml
 
-from .core.dmc import DmcSettings
-from .core.ms5837 import DepthSettings
-from .core.plant import PlantSettings
-from .core.safety import SafetySettings
-from .core.settings import DepthEnvelope
+from .core.node_settings import NODE_SETTINGS
+from .core.node_settings import SHARED_SETTINGS
 from .core.settings import name_list
 from .core.settings import quote
 from .core.settings import SettingsError
 from .core.settings import shorten
-from .core.settings import WinchLimits
-from .core.supervision import ControllerSupervision
-from .core.supervision import PlantNodeSettings
-from .core.supervision import PlayerSettings
-from .core.supervision import PublisherSettings
-from .core.supervision import RecorderSettings
-from .core.supervision import SensorCheckSettings
-from .core.supervision import SerialSettings
-from .core.supervision import StepperSettings
 from .core.trajectory import CastPlanError
 from .core.trajectory import check_plan_size
 from .core.trajectory import MAX_PLAN_CHARS
 from .core.trajectory import MAX_PLAN_VALUES
 from .core.trajectory import takes_no_time
-from .core.trajectory import TrajectorySettings
 
 WILDCARD = '/**'
 # Node keys written so that a node matches in any namespace (a plain `name:` key does not).
@@ -205,21 +192,6 @@ def read_text(path, what, max_chars=YAML_MAX_CHARS, error=SettingsError):
         return data.decode('utf-8')
     except UnicodeDecodeError as problem:
         raise error(f'{what} {path} is not UTF-8 text (byte {problem.start})') from None
-
-
-# The settings classes each node declares as parameters, in declaration order. The winch limits
-# are shared (the /** section); sim_plant's DepthSettings describe the simulated water.
-NODE_SETTINGS = {
-    'depth_sensor': (DepthSettings, SensorCheckSettings, SerialSettings),
-    'trajectory_publisher': (TrajectorySettings, PublisherSettings, DepthEnvelope, WinchLimits),
-    'dmc_controller': (DmcSettings, ControllerSupervision, DepthEnvelope, WinchLimits),
-    'stepper_pfm': (StepperSettings, SafetySettings, SerialSettings, DepthEnvelope,
-                    WinchLimits),
-    'sim_plant': (PlantSettings, PlantNodeSettings, DepthSettings, WinchLimits),
-    'recorder': (RecorderSettings,),
-    'player': (PlayerSettings,),
-}
-SHARED_SETTINGS = (WinchLimits, DepthEnvelope)
 
 
 def node_specs(node):
@@ -442,7 +414,7 @@ def _markdown_value(value):
 
 
 def parameters_markdown():
-    """Return the README's parameter table: every node's parameters, from the specs."""
+    """Return the table of docs/parameters.md: every node's parameters, from the specs."""
     rows = ['| node | parameter | default | unit | range | set while running | meaning |',
             '|---|---|---|---|---|---|---|']
     for node, values in default_parameters().items():
@@ -490,7 +462,7 @@ def parse_cast(text):
 
 
 def main(argv=None):
-    """Print the defaults file (``--defaults``) or README table (``--markdown``); check files."""
+    """Print the defaults (``--defaults``) or the parameter table (``--markdown``); check files."""
     import argparse
     parser = argparse.ArgumentParser(
         prog='python -m tether_mpc.params',
@@ -500,7 +472,8 @@ def main(argv=None):
                         help='override one parameter, value as YAML; repeatable')
     parser.add_argument('--defaults', action='store_true',
                         help='print config/tether_mpc.yaml: every parameter at its default')
-    parser.add_argument('--markdown', action='store_true', help="print the README's table")
+    parser.add_argument('--markdown', action='store_true',
+                        help='print the table of docs/parameters.md')
     args = parser.parse_args(argv)
     if args.defaults:
         print(defaults_text(), end='')

@@ -22,7 +22,10 @@ Usage::
         [--set NODE.PARAM=VALUE]... [--seed N] [--duration S] [--json] [--plot FILE.png]
 
 Each node's settings come from its own section of the parameter file, as the running stack's
-do, so an offline run and an online run of the same files agree.
+do, so an offline run and an online run of the same files agree. Between the controller and
+the plant runs the winch driver ``stepper_pfm`` runs (:class:`~tether_mpc.core.winch.WinchDriver`:
+motor limits, command watchdog, safety layer and cable-out count), so the two agree at the
+envelope too.
 """
 
 import argparse
@@ -34,16 +37,20 @@ import sys
 import numpy as np
 
 from .core import dmc
+from .core.cast_state import cast_state
 from .core.metrics import summarize
+from .core.node_settings import PlantNodeSettings
 from .core.plant import PlantSettings
 from .core.plant import WinchPlant
 from .core.settings import SettingsError
 from .core.settings import shorten
 from .core.settings import WinchLimits
+from .core.stepper import pulse_rate_to_speed
 from .core.stepper import PulseLimiter
-from .core.supervision import PlantNodeSettings
+from .core.stepper import speed_to_pulse_rate
 from .core.trajectory import CastPlanError
 from .core.trajectory import Trajectory
+from .core.winch import WinchDriver
 from .params import check_nodes
 from .params import collect_parameters
 from .params import load_cast
@@ -66,6 +73,7 @@ class SimulationRun:
     hold_mask: np.ndarray       # bool
     max_pulse_rate: float       # Hz
     summary: dict
+    safety_holds: tuple = ()    # (time s, reason) where the winch driver's holds changed
 
 
 def simulate(plan, parameters=None, controller=None, seed=None, duration=None, model=None):
@@ -97,7 +105,8 @@ def simulate(plan, parameters=None, controller=None, seed=None, duration=None, m
     check_nodes(parameters)
     trajectory_cfg = node_settings(parameters, 'trajectory_publisher')
     controller_cfg = node_settings(parameters, 'dmc_controller')
-    stepper_limits = node_settings(parameters, 'stepper_pfm')[WinchLimits]
+    stepper_cfg = node_settings(parameters, 'stepper_pfm')
+    stepper_limits = stepper_cfg[WinchLimits]
     plant_cfg = node_settings(parameters, 'sim_plant')
     settings = controller_cfg[dmc.DmcSettings]
     if controller is not None:
@@ -116,7 +125,15 @@ def simulate(plan, parameters=None, controller=None, seed=None, duration=None, m
             'sensor once per control period, so set them equal')
     trajectory = Trajectory.from_settings(plan, trajectory_cfg)
     plant = WinchPlant(plant_settings, plant_cfg[WinchLimits], period)
-    stepper = PulseLimiter(stepper_limits)
+    # The driver's clock is the run's: its first step ends at the first sample.
+    driver = WinchDriver.from_settings(stepper_cfg, start_time=-period)
+    # The rate the controller believes the motor runs at, as dmc_controller models it: its
+    # own commands through its limits (it does not hear the driver's one-way holds).
+    motor_model = PulseLimiter(controller_cfg[WinchLimits])
+    # The command travels as a speed: the controller sends it at its depth per pulse, the
+    # driver turns it back at its cable per pulse (the drum geometry, when that is set).
+    command_gain = controller_cfg[WinchLimits].depth_per_pulse
+    geometry_differs = driver.cable_per_pulse != command_gain
     estimator, dmc_controller = dmc.build(settings, controller_cfg[WinchLimits],
                                           plant.measured_depth, model)
     run_time = trajectory.end_time if duration is None else float(duration)
@@ -133,12 +150,37 @@ def simulate(plan, parameters=None, controller=None, seed=None, duration=None, m
     time = period * np.arange(steps)
     columns = np.zeros((4, steps))  # measured, true, applied, commanded
     estimate = estimator.estimate()
+    restart = False  # the estimator restarts from rest after the motor was held
+    holds, safety_holds = (), []
+    plan_phase = None
     for k in range(steps):
-        command = dmc_controller.step(estimate, trajectory.preview(time[k], period, horizon))
-        applied = stepper.step(command, period)
+        now = time[k]
+        driver.read_depth(plant.measured_depth, now)
+        phase = trajectory.phase(now)
+        if phase != plan_phase:  # the planner publishes cast_state when it changes
+            plan_phase = phase
+            driver.follow_plan(cast_state(now, trajectory))
+        if driver.stopped:
+            # The controller hears winch/safety say stopped: it commands zero and models the
+            # motor at rest, as dmc_controller does.
+            command = 0.0
+            motor_model.stop()
+            restart = True
+        else:
+            if restart:
+                estimate = estimator.reset(plant.measured_depth, motor_model.rate)
+                restart = False
+            command = dmc_controller.step(estimate, trajectory.preview(now, period, horizon))
+        motor_model.step(command, period)
+        applied = driver.step(speed_to_pulse_rate(pulse_rate_to_speed(
+            command, command_gain), driver.cable_per_pulse) if geometry_differs else command,
+            period)
+        if driver.holding != holds:
+            holds = driver.holding
+            safety_holds.append((float(now), ', '.join(holds) or 'ok'))
         columns[:, k] = plant.measured_depth, plant.depth, applied, command
-        measured = plant.step(applied)
-        estimate = estimator.step(measured, applied)
+        measured = plant.step(applied, period)
+        estimate = estimator.step(measured, motor_model.rate, period)
     measured, true_depth, applied, commanded = columns
     setpoint = trajectory.setpoint(time)
     hold_mask = trajectory.hold_mask(time)
@@ -148,7 +190,7 @@ def simulate(plan, parameters=None, controller=None, seed=None, duration=None, m
                    control_period_s=period, qp_solves=dmc_controller.solves['qp'],
                    qp_fallbacks=dmc_controller.solves['fallback'])
     return SimulationRun(time, setpoint, measured, true_depth, applied, commanded, hold_mask,
-                         limit, summary)
+                         limit, summary, tuple(safety_holds))
 
 
 def _parser():

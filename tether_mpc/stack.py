@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-Prepare one run of the stack: merge and check the parameters, fix the cast, write them down.
+One run's checked parameters and cast, and the harness that starts and probes node processes.
 
 Usage (``scripts/run_cast.sh`` calls it before starting any node)::
 
@@ -33,6 +33,7 @@ import argparse
 import math
 import os
 from pathlib import Path
+import re
 import shutil
 import signal
 import subprocess
@@ -92,6 +93,9 @@ def prepare(out, cast=None, params=(), overrides=(), start_delay=None):
 
 EXECUTABLES = Path(sys.prefix) / 'lib' / 'tether_mpc'
 NODES = ('sim_plant', 'stepper_pfm', 'depth_sensor', 'dmc_controller', 'trajectory_publisher')
+# The executable that runs the NODES in one process (sim_plant left out by NO_SIM_PLANT).
+BUOY = 'buoy'
+NO_SIM_PLANT = '--no-sim-plant'
 
 
 def executable(name):
@@ -99,21 +103,48 @@ def executable(name):
     return str(EXECUTABLES / name)
 
 
+def node_log(folder, name):
+    """
+    Return what node ``name`` logged in ``folder``: its ``NAME.log``, or its lines of ``buoy.log``.
+
+    In one process every node logs to the buoy's log, each line under its node's logger name
+    (``[stepper_pfm]``, or ``[namespace.stepper_pfm]``).
+    """
+    own = Path(folder) / f'{name}.log'
+    if own.exists() or not (Path(folder) / f'{BUOY}.log').exists():
+        return own.read_text() if own.exists() else ''
+    tag = re.compile(r'\[(?:[^\]\s]*\.)?' + re.escape(name) + r'\]: ')
+    return ''.join(line for line in (Path(folder) / f'{BUOY}.log').read_text().splitlines(True)
+                   if tag.search(line))
+
+
 class Stack:
-    """Some of the nodes, as separate processes, in one namespace."""
+    """
+    Some of the nodes in one namespace, as separate processes or (``one_process``) in one.
+
+    With ``one_process`` the :data:`NODES` asked for run in one ``buoy`` process (all of them,
+    or all but sim_plant); any other node (the recorder, the player) in its own.
+    """
 
     def __init__(self, folder, namespace, nodes=NODES, cast=None, params=(), sets=(),
-                 start_delay=1.0, extra_args=()):
+                 start_delay=1.0, extra_args=(), one_process=False):
         self.folder = Path(folder)
         self.namespace = namespace
         prepare(str(self.folder), cast, params, sets, start_delay)
         self.processes = {}
+        inside = [name for name in nodes if name in NODES] if one_process else []
+        if inside:
+            if set(NODES) - set(inside) - {'sim_plant'}:
+                raise ValueError(f'one process runs {", ".join(NODES)} (sim_plant optional), '
+                                 f'not {", ".join(inside)}')
+            self.start(BUOY, extra_args, [] if 'sim_plant' in inside else [NO_SIM_PLANT])
         for name in nodes:
-            self.start(name, extra_args)
+            if name not in inside:
+                self.start(name, extra_args)
 
-    def start(self, name, extra_args=()):
+    def start(self, name, extra_args=(), options=()):
         log = open(self.folder / f'{name}.log', 'w')
-        command = [executable(name), '--ros-args', '--params-file',
+        command = [executable(name), *options, '--ros-args', '--params-file',
                    str(self.folder / 'params.yaml'), '-r', f'__ns:={self.namespace}',
                    *extra_args]
         self.processes[name] = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
@@ -121,14 +152,14 @@ class Stack:
         log.close()
 
     def log(self, name):
-        return (self.folder / f'{name}.log').read_text()
+        return node_log(self.folder, name)
 
     def kill(self, name, sig=signal.SIGKILL):
         self.processes[name].send_signal(sig)
         self.processes[name].wait(timeout=10)
 
     def stop(self):
-        """SIGINT every node still running; return their exit codes."""
+        """SIGINT every process still running; return their exit codes (by executable)."""
         for process in self.processes.values():
             if process.poll() is None:
                 process.send_signal(signal.SIGINT)
@@ -211,10 +242,9 @@ def start_cast_script(out, *args, timeout=40.0, env=None):
     script = subprocess.Popen(
         ['bash', str(SCRIPTS / 'run_cast.sh'), '--quiet', '--out', str(out), *args],
         env=env or ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    planner_log = Path(out) / 'logs' / 'trajectory_publisher.log'
     deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline and script.poll() is None and 'plan 1' not in (
-            planner_log.read_text() if planner_log.exists() else ''):
+    while time.monotonic() < deadline and script.poll() is None and 'plan 1' not in node_log(
+            Path(out) / 'logs', 'trajectory_publisher'):
         time.sleep(0.1)
     return script
 

@@ -1,4 +1,9 @@
 # Sourced by every script in scripts/: repo paths, the project venv, and safe ROS 2 defaults.
+# Inputs (all optional, from the environment): TETHER_VENV (the venv, default .venv at the
+# repository root), ROS_AUTOMATIC_DISCOVERY_RANGE (default LOCALHOST) and ROS_DOMAIN_ID
+# (default one of 100..199 picked from the script's pid), both exported. Sets TETHER_ROOT (the
+# repository) and TETHER_VENV; tether_select_executables sets TETHER_MODE, TETHER_LIB and
+# TETHER_PY, tether_argv sets TETHER_ARGV. Functions return non-zero on failure; none exits.
 # shellcheck shell=bash
 
 TETHER_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"

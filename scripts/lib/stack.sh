@@ -2,12 +2,14 @@
 # after env.sh. The caller sets STACK_OUT (run folder) and STACK_NAMESPACE (may be empty);
 # optional inputs: STACK_RECORD (1: run the recorder, default), STACK_MONITOR (1: cast_monitor
 # listens too), STACK_EMULATE (1: the firmware emulator's boards instead of sim_plant),
-# STACK_BAG (the recording's folder). Functions return non-zero on failure; none exits.
+# STACK_ONE_PROCESS (1: the nodes in one `buoy` process, one executor, logs in logs/buoy.log),
+# STACK_BAG (the recording's folder). stack_prepare sets STACK_NODES (the nodes to start, from
+# tether_mpc.stack.NODES: the one list, kept in Python); a caller may trim it after. Functions
+# return non-zero on failure; none exits.
 # shellcheck shell=bash
 
-STACK_NODES=(sim_plant stepper_pfm depth_sensor dmc_controller trajectory_publisher)
 declare -A STACK_PIDS=()
-STACK_ARGS=() STACK_NAMESPACE="" STACK_OUT=""
+STACK_ARGS=() STACK_NAMESPACE="" STACK_OUT="" STACK_NODES=()
 # Every process this script starts exits (safely: the stepper stops its motor) when the script
 # is gone, even after a kill -9 of the script: nothing runs a cast with nobody watching.
 export TETHER_EXIT_WITH_PARENT=1
@@ -40,6 +42,9 @@ stack_out_folder() {
 stack_prepare() {
     mkdir -p "$STACK_OUT/logs"
     tether_select_executables || return 1
+    local nodes
+    nodes="$("$TETHER_PY" -c 'from tether_mpc.stack import NODES; print(*NODES)')" || return 1
+    read -ra STACK_NODES <<<"$nodes"
     # The cast starts once the controller, the recorder and the monitor listen (as many as run).
     local listeners=$(( 1 + ${STACK_RECORD:-1} + ${STACK_MONITOR:-0} ))
     STACK_BAG="${STACK_BAG:-$STACK_OUT/bag}"
@@ -97,6 +102,12 @@ stack_start_nodes() {
             --stepper "$STACK_OUT/dev/stepper" --sensor "$STACK_OUT/dev/sensor"
         echo "started the board emulator (pid ${STACK_PIDS[emulator]}): $STACK_OUT/dev/stepper," \
             "$STACK_OUT/dev/sensor"
+    fi
+    if [ "${STACK_ONE_PROCESS:-0}" = 1 ]; then
+        local options=()
+        [[ " ${STACK_NODES[*]} " == *" sim_plant "* ]] || options=(--no-sim-plant)
+        stack_start buoy "${options[@]}" "${STACK_ROS_ARGS[@]}"
+        return
     fi
     for name in "${STACK_NODES[@]}"; do
         [ -n "$name" ] && stack_start "$name" "${STACK_ROS_ARGS[@]}"
@@ -224,7 +235,7 @@ stack_watch() {
 # stack_report_failures: print the log head of any node that failed; false if one did.
 stack_report_failures() {
     local name failed=0
-    for name in "${STACK_NODES[@]}" recorder; do
+    for name in "${STACK_NODES[@]}" buoy recorder; do
         [ -n "$name" ] || continue
         if grep -q "FATAL\|Traceback" "$STACK_OUT/logs/$name.log" 2>/dev/null; then
             echo "$name failed: see $STACK_OUT/logs/$name.log" >&2

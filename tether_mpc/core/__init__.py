@@ -14,7 +14,7 @@
 
 
 """
-The ROS-free numpy core of tether_mpc: trajectory, DMC, plant, sensor conversion, metrics.
+The ROS-free numpy core: every rule and algorithm the nodes and the offline tools share.
 
 Nothing under this package imports rclpy; the nodes wrap it thinly.
 """

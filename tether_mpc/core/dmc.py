@@ -30,9 +30,13 @@ Dynamic Matrix Control of the winch, in two modes behind one interface.
 
 A closed loop reads::
 
-    estimate = estimator.step(measured_depth, applied_pulse_rate)
+    estimate = estimator.step(measured_depth, applied_pulse_rate, period)
     pulse_rate = controller.step(estimate, trajectory.preview(t, period, horizon))
-    measured_depth = plant.step(stepper.step(pulse_rate))
+    measured_depth = plant.step(driver.step(pulse_rate, period), period)
+
+Every block that advances in time does so in ``step(input..., dt)``, ``dt`` the time passed in
+seconds; the controller's ``step`` decides the command now and advances nothing. Run-time
+changes of settings go through ``retune``.
 """
 
 from dataclasses import dataclass
@@ -224,22 +228,33 @@ class PredictionEstimator:
             self._prediction += self._correction * innovation
         return innovation
 
-    def step(self, measured_depth, applied_rate):
+    def step(self, measured_depth, applied_rate, dt):
         """
         Advance one period and correct with the depth measured at its end.
 
         Parameters
         ----------
         measured_depth : float
-            Depth measured now, m.
+            Depth measured now, m (positive down).
         applied_rate : float
-            Pulse rate the winch ran at over the period just ended, Hz.
+            Pulse rate the winch ran at over the period just ended, Hz (positive paying out).
+        dt : float
+            Time passed, s: the control period (the model is sampled at it).
 
         Returns
         -------
         Estimate
 
+        Raises
+        ------
+        ValueError
+            If ``dt`` is not the control period.
+
         """
+        period = self.settings.control_period
+        if not abs(dt - period) <= 1e-6 * period:
+            raise ValueError(f'the estimator steps one control period ({period:g} s), not '
+                             f'{dt!r} s')
         self.predict(applied_rate)
         self.correct(measured_depth)
         return self.estimate()
@@ -289,9 +304,26 @@ class DmcController:
         self._gain = np.linalg.solve(self._hessian, self._weighted_a)
         self._cumulative = np.tril(np.ones((nu, nu)))
 
+    def unconstrained_moves(self, error):
+        """Return the optimal moves ignoring the limits, Hz, for a tracking error (m, 1..N)."""
+        return self._gain @ error
+
+    def qp_problem(self, error):
+        """
+        Return the constrained problem for a tracking error (m, 1..N ahead), ``dmc`` mode.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(hessian, linear, cumulative)``: minimise ``0.5 x'Hx + linear'x`` over the moves
+            ``x`` (Hz), with ``cumulative @ x`` the rate changes they add up to.
+
+        """
+        return self._hessian, -(self._weighted_a @ error), self._cumulative
+
     def step(self, estimate, reference):
         """
-        Return the pulse rate to command now.
+        Return the pulse rate to command now (it decides; it advances nothing in time).
 
         Parameters
         ----------
@@ -311,7 +343,7 @@ class DmcController:
         if reference.shape != (n,):
             raise ValueError(f'reference must hold {n} setpoints, got shape {reference.shape}')
         error = reference - estimate.prediction[1:]
-        moves = self._gain @ error
+        moves = self.unconstrained_moves(error)
         previous = estimate.pulse_rate
         limit = self.limits.max_pulse_rate
         if self.settings.mode == PAPER:
@@ -331,8 +363,8 @@ class DmcController:
         move_upper[0] = max(move_upper[0], rate_lower)
         upper = np.concatenate([move_upper, np.full(nu, rate_upper)])
         lower = np.concatenate([move_lower, np.full(nu, rate_lower)])
-        solution, exitflag = _solve_qp(self._hessian, -(self._weighted_a @ error),
-                                       self._cumulative, upper, lower)
+        hessian, linear, cumulative = self.qp_problem(error)
+        solution, exitflag = _solve_qp(hessian, linear, cumulative, upper, lower)
         if exitflag >= 1:
             self.solves['qp'] += 1
             rate = previous + solution[0]

@@ -167,6 +167,11 @@ class DepthConverter:
         self.settings = settings or DepthSettings()
         self.surface_pressure = self.settings.surface_pressure
 
+    def retune(self, settings):
+        """Take new :class:`DepthSettings` while running (the surface pressure too)."""
+        self.settings = settings
+        self.surface_pressure = settings.surface_pressure
+
     @property
     def pascal_per_metre(self):
         """Pressure per metre of depth, Pa/m."""

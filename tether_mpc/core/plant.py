@@ -69,7 +69,7 @@ class PlantSettings(Settings):
 
 class WinchPlant:
     """
-    The simulated plant, advanced one fixed period per :meth:`step`.
+    The simulated plant, advanced by the time passed at each :meth:`step`.
 
     Parameters
     ----------
@@ -77,7 +77,7 @@ class WinchPlant:
     limits : WinchLimits
         The physical motor's rate and acceleration limits.
     period : float
-        Length of one step, s.
+        Nominal length of one step, s (the sampling period of whoever drives it).
 
     """
 
@@ -118,17 +118,17 @@ class WinchPlant:
         noise = self.settings.noise_std
         return self.depth + (self._rng.normal(0.0, noise) if noise > 0.0 else 0.0)
 
-    def step(self, pulse_rate, dt=None):
+    def step(self, pulse_rate, dt):
         """
-        Run the motor at ``pulse_rate`` (Hz, positive down) for one period.
+        Run the motor at ``pulse_rate`` (Hz, positive down) for ``dt`` seconds.
 
         Parameters
         ----------
         pulse_rate : float
             Commanded pulse rate, Hz; the motor's limits apply.
-        dt : float, optional
-            Length of this step, s (default: the plant's ``period``). A plant on a wall-clock
-            timer passes the time that really passed, so a late tick loses no travel.
+        dt : float
+            Time passed, s. A plant on a wall-clock timer passes the time that really passed,
+            so a late tick loses no travel.
 
         Returns
         -------
@@ -136,9 +136,7 @@ class WinchPlant:
             The depth measured at the end of the period, m.
 
         """
-        if dt is None:
-            dt = self.period
-        elif not (math.isfinite(dt) and dt > 0.0):
+        if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f'dt must be a positive number of seconds, got {dt!r}')
         rate = self.motor.step(pulse_rate, dt)
         lag = self.settings.lag

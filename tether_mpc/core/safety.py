@@ -194,6 +194,10 @@ class SafetyGuard:
         """Return whether the motor is held whatever is commanded (not only one way)."""
         return bool(self.latches or self.contested or NO_DEPTH in self.holding)
 
+    def retune(self, settings):
+        """Take new :class:`SafetySettings` while running."""
+        self.settings = settings
+
     def operator_stop(self, stop):
         """
         Latch (True) or release (False) the operator stop; return the latches released.

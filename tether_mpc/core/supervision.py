@@ -15,7 +15,7 @@
 """
 What each running node watches besides its core job: timeouts, sensor plausibility, geometry.
 
-The settings here belong to one node each (see ``tether_mpc.params.NODE_SETTINGS``); the logic
+The settings here belong to one node each (see ``core.node_settings.NODE_SETTINGS``); the logic
 is plain Python so it is tested without ROS and shared by the nodes and the hardware drivers.
 """
 
@@ -78,27 +78,6 @@ class SensorCheckSettings(Settings):
 
 
 @dataclass(frozen=True)
-class SerialSettings(Settings):
-    """The serial port of a node's board (docs/serial_protocol.md)."""
-
-    port: str = setting('', '', 'Serial device or pyserial URL of the board; empty: no board '
-                        '(topics only)')
-    baudrate: int = setting(115200, 'baud', 'Serial speed', low=1200, high=4000000)
-
-
-@dataclass(frozen=True)
-class ControllerSupervision(Settings):
-    """When the controller stops trusting its input."""
-
-    depth_timeout: float = setting(
-        0.25, 's', 'Depth older than this is stale: command zero speed until it returns',
-        low=0.01, high=60.0, runtime=True)
-    setpoint_timeout: float = setting(
-        0.5, 's', 'A setpoint preview older than this is stale: command zero speed until a new '
-        'one comes', low=0.01, high=60.0, runtime=True)
-
-
-@dataclass(frozen=True)
 class StepperSettings(Settings):
     """The stepper driver node: command watchdog and drum geometry."""
 
@@ -147,18 +126,6 @@ class PublisherSettings(Settings):
         'before counting start_delay', low=0, high=100)
 
 
-@dataclass(frozen=True)
-class PlantNodeSettings(Settings):
-    """How the simulated plant node samples and how its motor driver fails safe."""
-
-    sample_period: float = setting(
-        0.05, 's', 'Period of the simulated pressure readings (use the control period)',
-        low=0.001, high=1.0)
-    rate_timeout: float = setting(
-        0.5, 's', 'The simulated motor driver stops when no pulse rate has come for this long',
-        low=0.01, high=60.0)
-
-
 class Watchdog:
     """
     Tells how long since something was last seen; times in seconds on any one clock.
@@ -173,6 +140,10 @@ class Watchdog:
     def __init__(self, timeout):
         self.timeout = float(timeout)
         self.last = None
+
+    def retune(self, timeout):
+        """Take a new timeout (s) while running."""
+        self.timeout = float(timeout)
 
     def feed(self, now):
         """Record that the watched thing was seen at ``now``."""
@@ -208,6 +179,12 @@ class PressureCheck:
         self.pascal_per_metre = float(pascal_per_metre)
         self._last = None          # (time, pressure) last accepted
         self._candidates = []      # refused jump readings in a row: (time, pressure)
+
+    def retune(self, settings, pascal_per_metre=None):
+        """Take new :class:`SensorCheckSettings` (and pressure per metre, Pa/m) while running."""
+        self.settings = settings
+        if pascal_per_metre is not None:
+            self.pascal_per_metre = float(pascal_per_metre)
 
     def _allowed_change(self, dt):
         s = self.settings
@@ -299,44 +276,3 @@ def tare_refusal(settings, readings, surface_pressure, pascal_per_metre, cable_o
                 f'the surface pressure {surface_pressure:.0f} Pa, more than tare_max_change '
                 f'{settings.tare_max_change:g} Pa: the payload is not at the surface')
     return None
-
-
-@dataclass(frozen=True)
-class RecorderSettings(Settings):
-    """What the recorder writes, where, and how often it makes the bag safe."""
-
-    output: str = setting('', '', 'Bag folder to create; empty: bags/<date-time> here')
-    storage: str = setting('mcap', '', 'Bag storage', choices=('mcap', 'sqlite3'))
-    topics: str = setting(
-        '', '', 'Topics to record, separated by spaces or commas, relative to the namespace; '
-        'empty: every topic of the stack')
-    flush_period: float = setting(
-        1.0, 's', 'How often the bag is made readable on disk: a killed recorder loses at most '
-        'this much', low=0.05, high=60.0)
-    on_failure: str = setting(
-        'continue', '', 'When the bag cannot be written (a full disk) the recorder exits with '
-        'status 3, the bag kept as its last flush: continue (the winch goes on unrecorded) or '
-        'stop (it first sends winch/stop true, the operator-stop latch)',
-        choices=('continue', 'stop'))
-
-
-@dataclass(frozen=True)
-class PlayerSettings(Settings):
-    """What the player replays, and how."""
-
-    bag: str = setting('', '', 'Bag folder to play (required)')
-    rate: float = setting(1.0, '', 'Playback speed factor', low=0.01, high=100.0)
-    start_offset: float = setting(0.0, 's', 'Skip this much of the bag from its start',
-                                  low=0.0, high=1.0e6)
-    topics: str = setting(
-        '', '', 'Topics to play (as recorded, absolute), separated by spaces or commas; empty: '
-        'all')
-    remap: str = setting(
-        '', '', 'Topic renames FROM:=TO, separated by spaces or commas (TO relative to the '
-        'namespace or absolute)')
-    loop: bool = setting(False, '', 'Start again at the end')
-    start_delay: float = setting(1.0, 's', 'Wait this long before playing (subscribers connect)',
-                                 low=0.0, high=60.0)
-    wait_for_subscribers: int = setting(
-        0, '', 'Before start_delay, wait until every played topic has this many subscribers',
-        low=0, high=100)

@@ -334,8 +334,8 @@ class Trajectory:
         value = self._evaluate(t, 0)
         return float(value) if value.ndim == 0 else value
 
-    def speed(self, t):
-        """Setpoint speed at time(s) ``t``, m/s (positive down); 0 outside the moves."""
+    def depth_rate(self, t):
+        """Setpoint depth rate at time(s) ``t``, m/s (positive down); 0 outside the moves."""
         value = self._evaluate(t, 1)
         return float(value) if value.ndim == 0 else value
 
@@ -467,7 +467,7 @@ def move_plan(from_depth, to_depth, move_time=None, hold_time=0.0, start_speed=0
 START_TOLERANCE = 0.05
 
 
-def plan_from(plan, depth, speed=0.0):
+def plan_from(plan, depth, depth_rate=0.0):
     """
     Return ``plan`` as run from where the setpoint is now.
 
@@ -477,14 +477,14 @@ def plan_from(plan, depth, speed=0.0):
         A cast plan (the offline simulator's format).
     depth : float
         Setpoint depth now, m (positive down).
-    speed : float
-        Setpoint speed now, m/s (positive down).
+    depth_rate : float
+        Setpoint depth's rate of change now, m/s (positive down).
 
     Returns
     -------
     dict
         ``plan`` itself when it starts within ``START_TOLERANCE`` of ``depth`` at rest;
-        otherwise the plan led in by a first move from ``depth`` (continuing at ``speed``) to
+        otherwise the plan led in by a first move from ``depth`` (continuing at ``depth_rate``) to
         the plan's ``start_depth``, timed from the limits, so a new plan never makes the
         setpoint jump. A malformed plan is returned as is, for :class:`Trajectory` to refuse
         with its reason.
@@ -496,9 +496,9 @@ def plan_from(plan, depth, speed=0.0):
         start = finite_number('start_depth', plan.get('start_depth', 0.0), CastPlanError)
     except CastPlanError:
         return plan
-    if not speed and abs(start - depth) <= START_TOLERANCE:
+    if not depth_rate and abs(start - depth) <= START_TOLERANCE:
         return plan
-    return {'start_depth': depth, 'start_speed': speed,
+    return {'start_depth': depth, 'start_speed': depth_rate,
             'segments': [{'depth': start}] + plan['segments']}
 
 

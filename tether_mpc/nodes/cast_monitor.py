@@ -39,12 +39,12 @@ from std_msgs.msg import Float64
 from std_msgs.msg import Float64MultiArray
 from std_msgs.msg import String
 
-from .common import COMMAND_QOS
-from .common import deep
-from .common import LATCHED_QOS
-from .common import now_seconds
-from .common import run_tool
-from .common import SENSOR_QOS
+from .clock import now_seconds
+from .process import run_tool
+from .qos import COMMAND_QOS
+from .qos import deep
+from .qos import LATCHED_QOS
+from .qos import SENSOR_QOS
 from ..core.cast_state import parse_cast_state
 from ..params import collect_parameters
 from ..runs import PlanTracker

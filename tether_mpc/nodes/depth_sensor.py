@@ -38,21 +38,23 @@ from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Empty
 from std_msgs.msg import Float64
 
-from .common import COMMAND_QUEUE_QOS
-from .common import now_seconds
-from .common import run
-from .common import SENSOR_QOS
-from .common import SettingsNode
+from .boards import poll_board
+from .clock import now_seconds
+from .process import run
+from .qos import COMMAND_QUEUE_QOS
+from .qos import SENSOR_QOS
+from .settings_node import SettingsNode
 from ..core.ms5837 import check_prom
 from ..core.ms5837 import compensate
 from ..core.ms5837 import DepthConverter
 from ..core.ms5837 import DepthSettings
 from ..core.ms5837 import SensorError
+from ..core.node_settings import NODE_SETTINGS
+from ..core.node_settings import SerialSettings
 from ..core.protocol import numbers
 from ..core.protocol import ProtocolError
 from ..core.supervision import PressureCheck
 from ..core.supervision import SensorCheckSettings
-from ..core.supervision import SerialSettings
 from ..core.supervision import tare_refusal
 from ..core.supervision import Watchdog
 from ..serial_link import SerialLink
@@ -73,9 +75,10 @@ class DepthSensorNode(SettingsNode):
     """Pressure to depth, with plausibility checks and surface tare."""
 
     NAME = 'depth_sensor'
+    SETTINGS = NODE_SETTINGS[NAME]
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, **node_options):
+        super().__init__(**node_options)
         check = self.settings[SensorCheckSettings]
         self.converter = DepthConverter(self.settings[DepthSettings])
         self.check = PressureCheck(check, self.converter.pascal_per_metre)
@@ -109,12 +112,11 @@ class DepthSensorNode(SettingsNode):
 
     def apply_settings(self, changed):
         if DepthSettings in changed:
-            self.converter.settings = changed[DepthSettings]
-            self.converter.surface_pressure = changed[DepthSettings].surface_pressure
-            self.check.pascal_per_metre = self.converter.pascal_per_metre
+            self.converter.retune(changed[DepthSettings])
+            self.check.retune(self.check.settings, self.converter.pascal_per_metre)
         if SensorCheckSettings in changed:
-            self.check.settings = changed[SensorCheckSettings]
-            self.silence.timeout = changed[SensorCheckSettings].sensor_timeout
+            self.check.retune(changed[SensorCheckSettings])
+            self.silence.retune(changed[SensorCheckSettings].sensor_timeout)
 
     def on_tare(self, _message):
         self._tare_requests += 1
@@ -149,7 +151,7 @@ class DepthSensorNode(SettingsNode):
         self.get_logger().info(f'sensor board connected on {link.url} ({output} readings)')
 
     def serve_board(self):
-        for message in self.poll_board(self.link, 'sensor board'):
+        for message in poll_board(self, self.link, 'sensor board'):
             try:
                 pressure = self._board_pressure(message)
             except (ProtocolError, SensorError) as error:

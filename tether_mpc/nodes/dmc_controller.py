@@ -36,27 +36,28 @@ from std_msgs.msg import Float64
 from std_msgs.msg import Float64MultiArray
 from std_msgs.msg import String
 
-from .common import COMMAND_QOS
-from .common import LATCHED_QOS
-from .common import now_seconds
-from .common import preview_from_message
-from .common import run
-from .common import SENSOR_QOS
-from .common import SettingsNode
+from .clock import now_seconds
+from .preview import preview_from_message
+from .process import run
+from .qos import COMMAND_QOS
+from .qos import LATCHED_QOS
+from .qos import SENSOR_QOS
+from .settings_node import SettingsNode
 from ..core import dmc
+from ..core.node_settings import ControllerSupervision
+from ..core.node_settings import NODE_SETTINGS
 from ..core.safety import check_depth
 from ..core.safety import check_preview
 from ..core.safety import contested_reason
+from ..core.safety import NO_DEPTH  # one name for the state, as winch/safety has it
 from ..core.settings import DepthEnvelope
 from ..core.settings import WinchLimits
 from ..core.stepper import pulse_rate_to_speed
 from ..core.stepper import PulseLimiter
-from ..core.supervision import ControllerSupervision
 from ..core.supervision import Watchdog
 from ..core.trajectory import resample_preview
 
 RUNNING = 'running'
-NO_DEPTH = 'waiting for depth'
 STALE_DEPTH = 'depth stale'
 NO_SETPOINT = 'no setpoint'
 HELD = 'motor held'
@@ -69,9 +70,10 @@ class DmcControllerNode(SettingsNode):
     """The DMC loop, stepped by depth readings."""
 
     NAME = 'dmc_controller'
+    SETTINGS = NODE_SETTINGS[NAME]
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, **node_options):
+        super().__init__(**node_options)
         settings = self.settings[dmc.DmcSettings]
         supervision = self.settings[ControllerSupervision]
         self.estimator, self.controller = dmc.build(settings, self.settings[WinchLimits])
@@ -113,8 +115,8 @@ class DmcControllerNode(SettingsNode):
             self.estimator.retune(changed[dmc.DmcSettings])
             self.controller.retune(changed[dmc.DmcSettings])
         if ControllerSupervision in changed:
-            self.depth_watch.timeout = changed[ControllerSupervision].depth_timeout
-            self.preview_watch.timeout = changed[ControllerSupervision].setpoint_timeout
+            self.depth_watch.retune(changed[ControllerSupervision].depth_timeout)
+            self.preview_watch.retune(changed[ControllerSupervision].setpoint_timeout)
 
     def on_preview(self, message):
         try:
@@ -165,7 +167,7 @@ class DmcControllerNode(SettingsNode):
             estimate = self.estimator.reset(depth, applied)
             self.restart = False
         else:
-            estimate = self.estimator.step(depth, applied)
+            estimate = self.estimator.step(depth, applied, settings.control_period)
         if self.preview_watch.expired(now):
             self._command(0.0, NO_SETPOINT)
             return

@@ -34,9 +34,9 @@ import rclpy
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
-from .common import COMMAND_QOS
-from .common import now_seconds
-from .common import run_tool
+from .clock import now_seconds
+from .process import run_tool
+from .qos import COMMAND_QOS
 from ..core.settings import SettingsError
 from ..core.settings import WinchLimits
 from ..core.stepper import pulse_rate_to_speed

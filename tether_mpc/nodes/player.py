@@ -26,15 +26,16 @@ import signal
 import threading
 import time
 
-from .common import COMMAND_QOS
-from .common import run
-from .common import SettingsNode
-from .common import StartupError
+from .process import run
+from .qos import COMMAND_QOS
 from .recorder import split_names
+from .settings_node import SettingsNode
+from .settings_node import StartupError
 from .topics import message_class
 from .topics import STACK_TOPICS
 from ..bag import raw_messages
-from ..core.supervision import PlayerSettings
+from ..core.node_settings import NODE_SETTINGS
+from ..core.node_settings import PlayerSettings
 
 
 def stack_qos(topic):
@@ -60,9 +61,10 @@ class PlayerNode(SettingsNode):
     """A bag's messages back onto topics, on time."""
 
     NAME = 'player'
+    SETTINGS = NODE_SETTINGS[NAME]
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, **node_options):
+        super().__init__(**node_options)
         settings = self.settings[PlayerSettings]
         if not settings.bag:
             raise StartupError(f'{self.NAME}: set the bag parameter (-p bag:=FOLDER)')

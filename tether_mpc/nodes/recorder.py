@@ -39,18 +39,19 @@ import rclpy
 from rclpy.duration import Duration
 from std_msgs.msg import Bool
 
-from .common import COMMAND_QOS
-from .common import deep
-from .common import now_seconds
-from .common import run
-from .common import SENSOR_QOS
-from .common import SettingsNode
-from .common import StartupError
+from .clock import now_seconds
+from .process import run
+from .qos import COMMAND_QOS
+from .qos import deep
+from .qos import SENSOR_QOS
+from .settings_node import SettingsNode
+from .settings_node import StartupError
 from .topics import message_class
 from .topics import STACK_TOPICS
 from ..bag import BagWriteError
 from ..bag import BagWriter
-from ..core.supervision import RecorderSettings
+from ..core.node_settings import NODE_SETTINGS
+from ..core.node_settings import RecorderSettings
 
 
 # Topics whose listeners a run waits for before it starts (see the module docstring).
@@ -72,9 +73,10 @@ class RecorderNode(SettingsNode):
     """Serialized messages to a bag, flushed as it goes."""
 
     NAME = 'recorder'
+    SETTINGS = NODE_SETTINGS[NAME]
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, **node_options):
+        super().__init__(**node_options)
         settings = self.settings[RecorderSettings]
         output = settings.output or datetime.datetime.now().strftime('bags/%Y%m%d-%H%M%S')
         try:

@@ -28,18 +28,19 @@ from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Float64
 from std_msgs.msg import String
 
-from .common import LATCHED_QOS
-from .common import now_seconds
-from .common import run
-from .common import SENSOR_QOS
-from .common import SettingsNode
+from .clock import now_seconds
+from .process import run
+from .qos import LATCHED_QOS
+from .qos import SENSOR_QOS
+from .settings_node import SettingsNode
 from ..core.cast_state import parse_cast_state
 from ..core.ms5837 import DepthConverter
 from ..core.ms5837 import DepthSettings
+from ..core.node_settings import NODE_SETTINGS
+from ..core.node_settings import PlantNodeSettings
 from ..core.plant import PlantSettings
 from ..core.plant import WinchPlant
 from ..core.settings import WinchLimits
-from ..core.supervision import PlantNodeSettings
 from ..core.supervision import Watchdog
 
 
@@ -47,9 +48,10 @@ class SimPlantNode(SettingsNode):
     """The core plant on a timer, speaking the hardware's topics."""
 
     NAME = 'sim_plant'
+    SETTINGS = NODE_SETTINGS[NAME]
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, **node_options):
+        super().__init__(**node_options)
         node = self.settings[PlantNodeSettings]
         self.plant = WinchPlant(self.settings[PlantSettings], self.settings[WinchLimits],
                                 node.sample_period)

@@ -26,7 +26,10 @@ fed; ``STOP`` on every (re)connection and on shutdown); a lost or silent board i
 with a backoff while the rate is held at zero. Without a port it only publishes (the
 simulated plant listens).
 
-The safety layer (:class:`~tether_mpc.core.safety.SafetyGuard`) has the last word on every rate:
+The limits, the watchdog and the safety layer are one core block,
+:class:`~tether_mpc.core.winch.WinchDriver` (the offline simulator runs the same); this node
+feeds it the messages and keeps the ROS parts (graph checks, the board link, logging). The
+safety layer (:class:`~tether_mpc.core.safety.SafetyGuard`) has the last word on every rate:
 ``winch/stop`` (std_msgs/Bool: true stops and latches, false releases) overrides everything;
 a stall or slack and a move that overran its plan also latch until released; a second
 publisher of ``depth`` or ``winch/cmd_vel`` (looked up in the graph twice a second) holds the
@@ -45,36 +48,30 @@ from std_msgs.msg import Bool
 from std_msgs.msg import Float64
 from std_msgs.msg import String
 
-from .common import COMMAND_QOS
-from .common import LATCHED_QOS
-from .common import now_seconds
-from .common import run
-from .common import SENSOR_QOS
-from .common import SettingsNode
+from .boards import poll_board
+from .clock import now_seconds
+from .process import run
+from .qos import COMMAND_QOS
+from .qos import LATCHED_QOS
+from .qos import SENSOR_QOS
+from .settings_node import SettingsNode
 from ..core.board_check import parse_state
 from ..core.board_check import RateCrossCheck
 from ..core.cast_state import parse_cast_state
+from ..core.node_settings import NODE_SETTINGS
+from ..core.node_settings import SerialSettings
 from ..core.protocol import ProtocolError
 from ..core.safety import BOARD
 from ..core.safety import check_depth
 from ..core.safety import contested_reason
-from ..core.safety import SafetyGuard
-from ..core.safety import SafetySettings
-from ..core.settings import DepthEnvelope
 from ..core.settings import WinchLimits
-from ..core.stepper import PulseLimiter
 from ..core.stepper import speed_to_pulse_rate
-from ..core.supervision import SerialSettings
 from ..core.supervision import StepperSettings
-from ..core.supervision import Watchdog
-from ..core.trajectory import DONE
-from ..core.trajectory import HOLDING
-from ..core.trajectory import MOVING
+from ..core.winch import WinchDriver
 from ..serial_link import SerialLink
 
 WATCH_PERIOD = 0.05    # s: how often the watchdog looks, and the ramp-down step
 HEARTBEAT = 0.2        # s: the applied rate is republished at least this often
-MAX_STEP = 0.1         # s: longest interval one rate change is limited over
 GRAPH_PERIOD = 0.5     # s: how often the graph is asked who publishes what the motor obeys
 OBEYED = ('depth', 'winch/cmd_vel')
 
@@ -83,32 +80,26 @@ class StepperPfmNode(SettingsNode):
     """Speed commands to a limited pulse rate, with a command watchdog."""
 
     NAME = 'stepper_pfm'
+    SETTINGS = NODE_SETTINGS[NAME]
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, **node_options):
+        super().__init__(**node_options)
         stepper, limits = self.settings[StepperSettings], self.settings[WinchLimits]
-        self.limiter = PulseLimiter(limits)
-        self.cable_per_pulse = stepper.cable_per_pulse(limits)
+        self.driver = WinchDriver.from_settings(self.settings, now_seconds(self))
+        self.cable_per_pulse = self.driver.cable_per_pulse
         if abs(self.cable_per_pulse / limits.depth_per_pulse - 1.0) > 0.05:
             self.get_logger().warning(
                 f'drum geometry gives {self.cable_per_pulse:.4g} m/pulse but depth_per_pulse is '
                 f'{limits.depth_per_pulse:.4g}: the controller model and the limits assume the '
                 'latter')
-        self.watchdog = Watchdog(stepper.command_timeout)
-        self.last_update = now_seconds(self)
         self.last_publish = -math.inf
-        self.stopped_by_watchdog = False
-        self.target = 0.0  # Hz, last commanded
         serial = self.settings[SerialSettings]
         self.link = (SerialLink(serial.port, serial.baudrate, on_connect=self._on_connect)
                      if serial.port else None)
-        self.guard = SafetyGuard(self.settings[SafetySettings], self.settings[DepthEnvelope],
-                                 limits.depth_per_pulse, self.cable_per_pulse,
-                                 stepper.initial_cable_out)
-        if self.guard.cable_out >= self.guard.max_cable_out:
+        if self.driver.cable_out >= self.driver.max_cable_out:
             self.get_logger().warning(
                 f'initial_cable_out {stepper.initial_cable_out:g} m is at or past the cable-out '
-                f'limit {self.guard.max_cable_out:g} m: paying out is held')
+                f'limit {self.driver.max_cable_out:g} m: paying out is held')
         self.hold = None  # what the safety layer holds the motor for, or None
         self.published_holds = None  # the holds winch/safety last said
         self.last_graph_check = -math.inf
@@ -127,10 +118,7 @@ class StepperPfmNode(SettingsNode):
             'without commands')
 
     def apply_settings(self, changed):
-        if StepperSettings in changed:
-            self.watchdog.timeout = changed[StepperSettings].command_timeout
-        if SafetySettings in changed:
-            self.guard.settings = changed[SafetySettings]
+        self.driver.retune(changed)
 
     def on_depth(self, message):
         try:
@@ -138,7 +126,7 @@ class StepperPfmNode(SettingsNode):
         except ValueError as error:
             self.warnings.warn('depth', f'depth refused: {error}')
             return
-        self.guard.depth(now_seconds(self), depth)
+        self.driver.read_depth(depth, now_seconds(self))
 
     def on_cast_state(self, message):
         try:
@@ -146,24 +134,21 @@ class StepperPfmNode(SettingsNode):
         except ValueError as error:
             self.warnings.warn('cast_state', f'cast_state refused: {error}')
             return
-        if state['state'] in (MOVING, HOLDING):
-            self.guard.plan(state['target_depth'], state['hold_start'])
-        elif state['state'] != DONE:
-            self.guard.plan(None, None)  # waiting, or paused by a hold: no move to overrun
+        self.driver.follow_plan(state)
 
     def on_stop(self, message):
         now = now_seconds(self)
         if message.data:
-            self.guard.operator_stop(True)
+            self.driver.operator_stop(True)
             self.get_logger().warning('operator stop: motor stopped until released '
                                       '(winch/stop false)')
-            self._update(now, self.target)
+            self._update(now)
             self.report_command('winch/stop', True, 'motor stopped until released',
-                                holding=list(self.guard.holding))
+                                holding=list(self.driver.holding))
             return
-        released = self.guard.operator_stop(False)
-        self._update(now, self.target, released=released)
-        holding = list(self.guard.holding)
+        released = self.driver.operator_stop(False)
+        self._update(now, released=released)
+        holding = list(self.driver.holding)
         reason = (f'released: {", ".join(released) or "nothing was latched"}; still holding: '
                   f'{", ".join(holding) or "nothing"}')
         self.get_logger().info(f'winch/stop false: {reason}')
@@ -178,27 +163,24 @@ class StepperPfmNode(SettingsNode):
             self.warnings.warn('cmd_vel', f'winch/cmd_vel {fields!r} refused (not all finite): '
                                           'stopping')
             speed = 0.0
-        if self.stopped_by_watchdog:
+        if self.driver.watchdog_stopped:
             self.get_logger().info('winch/cmd_vel is back: following it again')
-            self.stopped_by_watchdog = False
-        self.watchdog.feed(now)
-        self.target = speed_to_pulse_rate(speed, self.cable_per_pulse)
-        self._update(now, self.target)
+        self._update(now, speed_to_pulse_rate(speed, self.cable_per_pulse))
 
-    def _update(self, now, target_rate, released=None):
-        elapsed = max(now - self.last_update, 0.0)
-        self.guard.applied(self.limiter.rate, elapsed)  # the rate held since the last update
-        allowed, hold = self.guard.limit(now, target_rate)
-        self._report_hold(hold, released)
-        if hold is not None:
-            self.limiter.stop()  # the safety layer stops at once; it does not ramp
-        else:
-            self.limiter.step(allowed, min(elapsed, MAX_STEP))
-        self.last_update = now
+    def _update(self, now, commanded_rate=None, released=None):
+        """Step the driver to ``now`` with a new command (Hz) or none; report and publish."""
+        was_stopped = self.driver.watchdog_stopped
+        self.driver.step(commanded_rate, now - self.driver.time)
+        if self.driver.watchdog_stopped and not was_stopped:
+            age = self.driver.command_age(now)
+            self.get_logger().warning(
+                f'no winch/cmd_vel for {age:.2f} s: stopping the motor'
+                if math.isfinite(age) else 'no winch/cmd_vel yet: stopping the motor')
+        self._report_hold(self.driver.hold, released)
         self._publish(now)
 
     def _report_hold(self, hold, released=None):
-        holds = (self.guard.holding, self.guard.stopped)
+        holds = (self.driver.holding, self.driver.stopped)
         if holds == self.published_holds and released is None:
             return
         if hold is None and self.hold is not None:
@@ -206,11 +188,11 @@ class StepperPfmNode(SettingsNode):
         elif hold != self.hold:
             self.get_logger().warning(f'safety: motor held: {hold}'
                                       + (' (latched: release with winch/stop false)'
-                                         if hold in self.guard.latches else ''))
+                                         if hold in self.driver.latches else ''))
         self.hold = hold
         self.published_holds = holds
-        state = {'state': hold or 'ok', 'latched': hold in self.guard.latches,
-                 'holds': list(self.guard.holding), 'stopped': self.guard.stopped}
+        state = {'state': hold or 'ok', 'latched': hold in self.driver.latches,
+                 'holds': list(self.driver.holding), 'stopped': self.driver.stopped}
         if released is not None:
             state['released'] = list(released)
         self.safety_pub.publish(String(data=json.dumps(state)))
@@ -219,16 +201,16 @@ class StepperPfmNode(SettingsNode):
         reason = contested_reason({topic: self.publishers_of(topic) for topic in self.obeyed})
         if reason is not None:
             self.warnings.warn('contested', f'{reason}: motor held until only one is left')
-        elif self.guard.contested is not None:
+        elif self.driver.contested is not None:
             self.get_logger().info('one publisher of each input again')
-        if reason != self.guard.contested:
-            self.guard.contest(reason)
-            self._update(now, self.target)
+        if reason != self.driver.contested:
+            self.driver.contest(reason)
+            self._update(now)
 
     def _on_connect(self, link):
         # Whatever the motor was doing before the link broke, it starts again from a stop.
         link.send('STOP')
-        self.limiter.stop()
+        self.driver.halt()
         # A fresh board: its reports are checked against what is sent from now on.
         self.board_rate = RateCrossCheck()
         self.board_rate.commanded(now_seconds(self), 0.0)
@@ -237,8 +219,8 @@ class StepperPfmNode(SettingsNode):
     def _serve_board(self):
         now = now_seconds(self)
         if self.link.connected:
-            self.board_rate.commanded(now, self.limiter.rate)  # the rate last sent
-        for message in self.poll_board(self.link, 'stepper board'):
+            self.board_rate.commanded(now, self.driver.rate)  # the rate last sent
+        for message in poll_board(self, self.link, 'stepper board'):
             if message.verb == 'STATE':
                 self._check_board_state(now, message)
             elif message.verb == 'ERR':
@@ -247,7 +229,7 @@ class StepperPfmNode(SettingsNode):
             else:
                 self.warnings.warn('board', f'stepper board: unexpected {message.verb[:12]}')
         if not self.link.connected:
-            self.limiter.stop()  # no board: nothing moves, and nothing is claimed to
+            self.driver.halt()  # no board: nothing moves, and nothing is claimed to
 
     def _check_board_state(self, now, message):
         """Check one STATE: well formed, and the rate it reports the one commanded."""
@@ -262,17 +244,16 @@ class StepperPfmNode(SettingsNode):
         fault = self.board_rate.reported(now, rate)
         if fault is not None:
             self.link.send('STOP')
-            self.limiter.stop()
-            self.guard.latch(BOARD)  # held at 0 until winch/stop false releases it
-            self._update(now, 0.0)
+            self.driver.latch(BOARD)  # held at 0 until winch/stop false releases it
+            self._update(now)
             self.warnings.warn('board rate', f'stepper board: {fault}: motor stopped and '
                                              'latched (release with winch/stop false)')
 
     def _publish(self, now):
-        if self.link is not None and not self.link.send('RATE', float(self.limiter.rate)):
-            self.limiter.stop()
-        self.rate_pub.publish(Float64(data=self.limiter.rate))
-        self.cable_pub.publish(Float64(data=self.guard.cable_out))
+        if self.link is not None and not self.link.send('RATE', float(self.driver.rate)):
+            self.driver.halt()
+        self.rate_pub.publish(Float64(data=self.driver.rate))
+        self.cable_pub.publish(Float64(data=self.driver.cable_out))
         self.last_publish = now
 
     def watch(self):
@@ -282,25 +263,14 @@ class StepperPfmNode(SettingsNode):
         if now - self.last_graph_check >= GRAPH_PERIOD:
             self.last_graph_check = now
             self._check_publishers(now)
-        if self.watchdog.expired(now) and self.limiter.rate != 0.0:
-            if not self.stopped_by_watchdog:
-                age = self.watchdog.age(now)
-                self.get_logger().warning(
-                    f'no winch/cmd_vel for {age:.2f} s: stopping the motor'
-                    if math.isfinite(age) else 'no winch/cmd_vel yet: stopping the motor')
-                self.stopped_by_watchdog = True
-            self.target = 0.0
-            self._update(now, 0.0)
-        elif now - self.last_publish >= HEARTBEAT:
-            # Slow commands: keep ramping toward the last one, and show the motor is alive.
-            self._update(now, self.target)
+        if self.driver.command_expired(now) or now - self.last_publish >= HEARTBEAT:
+            # Commands stopped: the driver ramps the motor down. Slow commands: keep ramping
+            # toward the last one, and show the motor is alive.
+            self._update(now)
 
     def stop_safely(self):
         now = now_seconds(self)
-        self.guard.applied(self.limiter.rate, max(now - self.last_update, 0.0))
-        self.limiter.stop()
-        self.target = 0.0
-        self.last_update = now
+        self.driver.stop(now - self.driver.time)
         self._publish(now)
         if self.link is not None:
             self.link.send('STOP')

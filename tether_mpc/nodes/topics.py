@@ -14,10 +14,10 @@
 
 """The stack's topics, their message types and QoS, in one place (recorder, player, report)."""
 
-from .common import COMMAND_QOS
-from .common import LATCHED_QOS
-from .common import RESULT_QOS
-from .common import SENSOR_QOS
+from .qos import COMMAND_QOS
+from .qos import LATCHED_QOS
+from .qos import RESULT_QOS
+from .qos import SENSOR_QOS
 
 # Relative topic name: (message type, QoS profile).
 STACK_TOPICS = {

@@ -40,18 +40,19 @@ from std_msgs.msg import Float64
 from std_msgs.msg import Float64MultiArray
 from std_msgs.msg import String
 
-from .common import COMMAND_QOS
-from .common import COMMAND_QUEUE_QOS
-from .common import LATCHED_QOS
-from .common import now_seconds
-from .common import preview_message
-from .common import run
-from .common import SENSOR_QOS
-from .common import SettingsNode
-from .common import StartupError
+from .clock import now_seconds
+from .preview import preview_message
+from .process import run
+from .qos import COMMAND_QOS
+from .qos import COMMAND_QUEUE_QOS
+from .qos import LATCHED_QOS
+from .qos import SENSOR_QOS
+from .settings_node import SettingsNode
+from .settings_node import StartupError
 from ..core.cast_state import cast_state
 from ..core.cast_state import cast_state_text
 from ..core.cast_state import RESUMED
+from ..core.node_settings import NODE_SETTINGS
 from ..core.settings import DepthEnvelope
 from ..core.supervision import PublisherSettings
 from ..core.trajectory import CastPlanError
@@ -78,9 +79,10 @@ class TrajectoryPublisherNode(SettingsNode):
     """Cast plans and depth commands to a setpoint stream."""
 
     NAME = 'trajectory_publisher'
+    SETTINGS = NODE_SETTINGS[NAME]
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, **node_options):
+        super().__init__(**node_options)
         publisher = self.settings[PublisherSettings]
         self.trajectory = None
         self.plan_number = 0
@@ -151,7 +153,7 @@ class TrajectoryPublisherNode(SettingsNode):
     def _current(self, now):
         """Return ``(depth, speed)`` a new plan starts from, or None if nothing is known."""
         if self.trajectory is not None:
-            return self.trajectory.setpoint(now), self.trajectory.speed(now)
+            return self.trajectory.setpoint(now), self.trajectory.depth_rate(now)
         if self.measured_depth is None:
             return None
         return self._clamp(self.measured_depth), 0.0

@@ -44,11 +44,11 @@ from std_msgs.msg import Empty
 from std_msgs.msg import Float64
 from std_msgs.msg import String
 
-from .common import COMMAND_QOS
-from .common import LATCHED_QOS
-from .common import now_seconds
-from .common import RESULT_QOS
-from .common import run_tool
+from .clock import now_seconds
+from .process import run_tool
+from .qos import COMMAND_QOS
+from .qos import LATCHED_QOS
+from .qos import RESULT_QOS
 from .trajectory_publisher import plan_digest
 from ..core.cast_state import parse_cast_state
 from ..core.trajectory import CastPlanError

@@ -13,136 +13,51 @@
 # limitations under the License.
 
 """
-What every node shares: parameters declared from the core's settings, QoS, and the run loop.
+SettingsNode: a node whose ROS parameters are declared from the core's settings classes.
 
 Each tunable is declared from its :class:`~tether_mpc.core.settings.Spec`: the description
 carries the unit and range, the range is also a ROS range, and settings that are unsafe to
 change while running are read-only. A value the settings refuse (at start or by a parameter
 update) is refused with the settings' own message; at start the node then exits with status 2.
+Which classes a node declares is ``NODE_SETTINGS[NAME]`` of :mod:`tether_mpc.core.node_settings`,
+named in each node's class as ``SETTINGS``.
 """
 
-import array
 import fcntl
 import json
-import math
 import os
-import re
-import signal
-import sys
 import tempfile
-import time
 
 from rcl_interfaces.msg import FloatingPointRange
 from rcl_interfaces.msg import IntegerRange
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
-from rclpy.clock import Clock
-from rclpy.clock import ClockType
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.exceptions import InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy
-from rclpy.qos import HistoryPolicy
-from rclpy.qos import qos_profile_sensor_data
-from rclpy.qos import QoSProfile
-from rclpy.qos import ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
-from std_msgs.msg import Float64MultiArray
-from std_msgs.msg import MultiArrayDimension
 from std_msgs.msg import String
 
+from .clock import STEADY_CLOCK
+from .qos import RESULT_QOS
+from .throttle import ThrottledWarnings
+from ..core.node_settings import NODE_SETTINGS
 from ..core.settings import SettingsError
-from ..params import NODE_SETTINGS
-
-# Sensor streams: newest wins, a lost sample is replaced by the next one.
-SENSOR_QOS = qos_profile_sensor_data
-# Commands and setpoints: every one delivered, in order.
-COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-# What a node takes commands on: keep all, so that no command is dropped in DDS without a word.
-COMMAND_QUEUE_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
-                               reliability=ReliabilityPolicy.RELIABLE)
-# State that a late subscriber must still get (the cast state, the controller status).
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# Answers to commands: every one delivered; a sender that joins late has missed its own anyway.
-RESULT_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
-
-
-def deep(qos, depth=200):
-    """Return ``qos`` with a deep queue, for listeners that must not drop samples when busy."""
-    return QoSProfile(history=qos.history, depth=max(qos.depth, depth),
-                      reliability=qos.reliability, durability=qos.durability)
-
+from ..params import node_parameters
+from ..params import read_parameter_file
 
 # Parameters every rclpy node declares by itself.
 USE_SIM_TIME = 'use_sim_time'
 _ROS_PARAMETERS = {USE_SIM_TIME, 'start_type_description_service'}
-# Every node's timers run on this clock.
-STEADY_CLOCK = Clock(clock_type=ClockType.STEADY_TIME)
 # Where nodes hold the lock on their name (per domain), and how often they look for a
 # namesake in the graph.
 NAME_LOCK_DIR = os.path.join(tempfile.gettempdir(), 'tether_mpc-nodes')
 UNIQUE_CHECK_PERIOD = 1.0  # s
-
-
-_PREVIEW_LABEL = re.compile(r'^depth_setpoint_m every ([0-9.eE+-]+) s$')
-
-
-def preview_message(values, spacing):
-    """
-    Wrap preview setpoints (m, ``spacing`` s apart, the first one now) as Float64MultiArray.
-
-    The spacing travels in the dimension label, ``depth_setpoint_m every 0.05 s``.
-    """
-    message = Float64MultiArray()
-    message.layout.dim = [MultiArrayDimension(
-        label=f'depth_setpoint_m every {spacing!r} s', size=len(values), stride=len(values))]
-    # An array.array of doubles is taken as is; a list is checked element by element.
-    message.data = array.array('d', values)
-    return message
-
-
-def preview_from_message(message):
-    """Return ``(values, spacing)`` of a preview message; raise ValueError if malformed."""
-    dims = message.layout.dim
-    match = _PREVIEW_LABEL.match(dims[0].label) if len(dims) == 1 else None
-    if match is None:
-        raise ValueError('preview layout must be one dimension labelled '
-                         '"depth_setpoint_m every <spacing> s"')
-    spacing = float(match.group(1))
-    if not spacing > 0.0 or len(message.data) < 2:
-        raise ValueError('preview needs a positive spacing and at least 2 setpoints')
-    return message.data, spacing
-
-
-class ThrottledWarnings:
-    """
-    Warn at most once per ``period`` seconds for each kind of trouble, counting the rest.
-
-    rclpy's own throttle is per call site, so a NaN would hide a range error after it.
-    """
-
-    def __init__(self, node, period=2.0):
-        self.node = node
-        self.period = period
-        self._last = {}
-        self._hidden = {}
-
-    def warn(self, kind, text):
-        now = now_seconds(self.node)
-        if now - self._last.get(kind, -math.inf) < self.period:
-            self._hidden[kind] = self._hidden.get(kind, 0) + 1
-            return
-        hidden = self._hidden.pop(kind, 0)
-        self._last[kind] = now
-        self.node.get_logger().warning(text + (f' ({hidden} more like it not shown)'
-                                               if hidden else ''))
+# Every parameter name any node of the package declares (a shared parameter file holds them).
+KNOWN_PARAMETERS = set().union(*(cls.specs() for classes in NODE_SETTINGS.values()
+                                 for cls in classes)) | _ROS_PARAMETERS
 
 
 class StartupError(Exception):
@@ -166,36 +81,70 @@ def _descriptor(default, spec):
     return descriptor
 
 
-def now_seconds(node=None):
+def given_parameter_names(node_name, cli_args=None, parameter_overrides=None):
     """
-    Return steady time in seconds (CLOCK_MONOTONIC: one clock for every process on the buoy).
+    Return the names of the parameters a node is given: ``-p``, ``--params-file``, overrides.
 
-    Every watchdog, timer, plan and stop runs on it, never on the ROS clock: a client can stop
-    the ROS clock (``use_sim_time`` with no ``/clock``), but not this one. Message stamps and
-    recorded times stay on the ROS clock.
+    Parameters
+    ----------
+    node_name : str
+        The node's name; a parameter file's ``/**`` section and the node's own count.
+    cli_args : list of str, optional
+        The node's command-line arguments (``--ros-args ... [--]`` sections are read).
+    parameter_overrides : list of rclpy.parameter.Parameter, optional
+        Overrides given to the node's constructor.
+
+    Raises
+    ------
+    SettingsError
+        For a parameter file that cannot be read.
+
     """
-    return time.monotonic()
+    names = {parameter.name for parameter in parameter_overrides or ()}
+    ros = False
+    words = list(cli_args or ())
+    for index, word in enumerate(words):
+        if word == '--ros-args':
+            ros = True
+        elif word == '--':
+            ros = False
+        elif ros and index + 1 < len(words):
+            value = words[index + 1]
+            if word in ('-p', '--param'):
+                names.add(value.partition(':=')[0])
+            elif word == '--params-file':
+                names.update(node_parameters(read_parameter_file(value), node_name))
+    return names
 
 
 class SettingsNode(Node):
     """
-    A node whose parameters are the settings classes ``NODE_SETTINGS[NAME]`` declare.
+    A node whose parameters are the settings classes ``SETTINGS`` declare.
 
     ``self.settings[cls]`` holds the current, validated settings. Subclasses set ``NAME`` and
-    override :meth:`apply_settings` to take run-time changes.
+    ``SETTINGS = NODE_SETTINGS[NAME]``, and override :meth:`apply_settings` to take run-time
+    changes. The keyword arguments are those of :class:`rclpy.node.Node` but the name
+    (``context``, ``namespace``, ``cli_args``, ``parameter_overrides``, ...); unknown
+    parameters are refused among those given by ``cli_args`` and ``parameter_overrides``
+    (the run loop passes the process's ROS arguments as ``cli_args``).
     """
 
     NAME = ''
+    SETTINGS = ()
 
-    def __init__(self):
+    def __init__(self, **node_options):
+        given = given_parameter_names(self.NAME, node_options.get('cli_args'),
+                                      node_options.get('parameter_overrides'))
         # The type description service only serves tools that discover types at run time;
         # every entity a node has costs CPU on each wake-up of the executor.
-        super().__init__(self.NAME, parameter_overrides=[
-            Parameter('start_type_description_service', value=False)])
+        node_options['parameter_overrides'] = [
+            *(node_options.get('parameter_overrides') or ()),
+            Parameter('start_type_description_service', value=False)]
+        super().__init__(self.NAME, **node_options)
         self._name_lock = self._claim_name()  # before anything else can act
         self.settings = {}
         self._owner = {}
-        for cls in NODE_SETTINGS[self.NAME]:
+        for cls in self.SETTINGS:
             values = {}
             for name, (default, spec) in cls.specs().items():
                 values[name] = self._declare(cls, name, default, spec)
@@ -204,7 +153,10 @@ class SettingsNode(Node):
                 self.settings[cls] = cls.from_mapping(values)
             except SettingsError as error:
                 raise StartupError(f'{self.get_name()}: {error}') from None
-        self._refuse_unknown_overrides()
+        unknown = sorted(name for name in given
+                         if name not in KNOWN_PARAMETERS and not name.startswith('qos_overrides.'))
+        if unknown:
+            raise StartupError(f'{self.get_name()}: unknown parameter(s) {", ".join(unknown)}')
         if self.get_parameter(USE_SIM_TIME).value:
             raise StartupError(f'{self.get_name()}: {USE_SIM_TIME} is not supported: the winch '
                                'runs on the system clock')
@@ -266,13 +218,6 @@ class SettingsNode(Node):
             {'node': self.get_name(), 'command': command, 'accepted': bool(accepted),
              'reason': reason, 'count': count, **fields})))
 
-    def poll_board(self, link, board):
-        """Serve a serial link; warn of its faults; return the messages it brought."""
-        messages, faults = link.poll()
-        for kind, text in faults:
-            self.warnings.warn(kind, f'{board}: {text}')
-        return messages
-
     def publishers_of(self, topic):
         """Return the node (``/namespace/name``) of each publisher of ``topic`` in the graph."""
         return [f'{info.node_namespace.rstrip("/")}/{info.node_name}'
@@ -292,31 +237,45 @@ class SettingsNode(Node):
         event_callbacks = event_callbacks or PublisherEventCallbacks(use_default_callbacks=False)
         return super().create_publisher(*args, event_callbacks=event_callbacks, **kwargs)
 
+    def _given_value(self, name):
+        # What the node was given for `name` (None if nothing): declared untyped, so that any
+        # value arrives and the settings refuse it in their own words, then undeclared to be
+        # declared again with its type, range and description.
+        given = self.declare_parameter(
+            name, None, ParameterDescriptor(dynamic_typing=True)).value
+        self.undeclare_parameter(name)
+        return given
+
     def _declare(self, cls, name, default, spec):
-        override = self._parameter_overrides.get(name)
-        if override is not None and override.type_ != Parameter.Type.NOT_SET:
+        given = self._given_value(name)
+        if given is not None:
             # Checked first, so a refusal reads as the offline simulator's does.
             try:
-                cls.check_value(name, override.value)
+                cls.check_value(name, given)
             except SettingsError as error:
                 raise StartupError(f'{self.get_name()}: {error} ({spec.describe()})') from None
-            if isinstance(default, float) and override.type_ == Parameter.Type.INTEGER:
-                # `max_depth: 10` in a parameter file is the double 10.0.
-                self._parameter_overrides[name] = Parameter(
-                    name, Parameter.Type.DOUBLE, float(override.value))
+            if isinstance(default, float) and type(given) is int:
+                given = float(given)  # `max_depth: 10` in a parameter file is the double 10.0
         descriptor = _descriptor(default, spec)
-        value = list(default) if isinstance(default, tuple) else default
-        empty = value == []
-        if empty:
-            # An empty list carries no type, and `[]` in a parameter file (as `ros2 param dump`
-            # writes it) arrives as "not set": declare the type, then set the empty value,
-            # so that get and dump show it and the dump loads back.
-            value = Parameter.Type.DOUBLE_ARRAY
-            descriptor.read_only = False  # refused at run time by _on_set_parameters instead
+        value = given if given is not None else (
+            list(default) if isinstance(default, tuple) else default)
+        expected = Parameter.Type.DOUBLE_ARRAY if isinstance(default, tuple) else (
+            Parameter.Type.from_parameter_value(default))
+        if default == ():
+            descriptor.read_only = False  # set once declared; refused by _on_set_parameters
         try:
-            parameter = self.declare_parameter(name, value, descriptor)
-            if empty and parameter.value is None:
+            if isinstance(default, tuple) and len(value) == 0:
+                # An empty list carries no type, and `[]` in a parameter file (as `ros2 param
+                # dump` writes it) arrives as "not set": declare the type, then set the empty
+                # value, so that get and dump show it and the dump loads back.
+                self.declare_parameter(name, expected, descriptor, ignore_override=True)
                 self.set_parameters([Parameter(name, Parameter.Type.DOUBLE_ARRAY, [])])
+            else:
+                actual = Parameter.Type.from_parameter_value(value)
+                if actual != expected:
+                    raise InvalidParameterTypeException(Parameter(name, actual, value),
+                                                        expected.name)
+                self.declare_parameter(name, value, descriptor, ignore_override=True)
         except (InvalidParameterValueException, InvalidParameterTypeException) as error:
             raise StartupError(f'{self.get_name()}: parameter {name} refused: {error}; it '
                                f'is: {spec.describe()}') from None
@@ -330,14 +289,6 @@ class SettingsNode(Node):
                 if p.type_ == Parameter.Type.INTEGER and p.name in self._owner
                 and isinstance(self._owner[p.name].specs()[p.name][0], float) else p
                 for p in parameters]
-
-    def _refuse_unknown_overrides(self):
-        known = set().union(*(cls.specs() for classes in NODE_SETTINGS.values()
-                              for cls in classes)) | _ROS_PARAMETERS
-        unknown = sorted(name for name in self._parameter_overrides
-                         if name not in known and not name.startswith('qos_overrides.'))
-        if unknown:
-            raise StartupError(f'{self.get_name()}: unknown parameter(s) {", ".join(unknown)}')
 
     def _on_set_parameters(self, parameters):
         changes = {}
@@ -376,107 +327,3 @@ class SettingsNode(Node):
 
     def stop_safely(self):
         """Leave the hardware safe before the node goes away (the stepper stops the motor)."""
-
-
-_stop_requested = []
-# The process that started this one, when it asked to be outlived by nobody (the stack scripts
-# set TETHER_EXIT_WITH_PARENT=1): a node whose script is gone stops as on Ctrl-C.
-_PARENT = os.getppid() if os.environ.get('TETHER_EXIT_WITH_PARENT') == '1' else None
-
-
-def parent_gone():
-    """Return True when the process that started this one (and asked for it) has gone."""
-    return _PARENT is not None and os.getppid() != _PARENT
-
-
-def _interrupt(signum, frame):
-    # Only noted here: the stop is raised from a timer callback, between callbacks, so that
-    # no callback (a bag write, a serial line) is cut in the middle. One clean stop: a second
-    # signal during shutdown must not cut it short.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    _stop_requested.append(signum)
-
-
-def _check_stop():
-    if _stop_requested:
-        raise KeyboardInterrupt
-    if parent_gone():
-        rclpy.logging.get_logger('tether_mpc').warning(
-            f'the process that started this one (pid {_PARENT}) is gone: stopping')
-        raise KeyboardInterrupt
-
-
-def node_usage(node_class):
-    """Return a node executable's ``--help`` text: what it does and its parameters."""
-    doc = sys.modules[node_class.__module__].__doc__ or ''
-    lines = [f'usage: ros2 run tether_mpc {node_class.NAME} [--ros-args -p NAME:=VALUE '
-             '| --params-file FILE | -r __ns:=/NAMESPACE ...]', '', doc.strip(), '',
-             'Parameters:']
-    for cls in NODE_SETTINGS[node_class.NAME]:
-        for name, (default, spec) in cls.specs().items():
-            lines.append(f'  {name} (default {default!r}): {spec.describe()}'
-                         + ('' if spec.runtime else ' [read-only while running]'))
-    return '\n'.join(lines)
-
-
-def run(node_class, args=None):
-    """
-    Run one node until Ctrl-C or SIGTERM; return the exit status.
-
-    rclpy's own signal handlers would shut the context down before the node could command a
-    stop, so ours only note the signal and a timer raises KeyboardInterrupt in the spin; the
-    node then calls :meth:`SettingsNode.stop_safely` while it can still publish.
-    """
-    argv = sys.argv if args is None else args
-    extra = remove_ros_args(argv)[1:]
-    if extra:
-        wanted = set(extra) <= {'-h', '--help'}
-        print(node_usage(node_class) if wanted else
-              f'{node_class.NAME}: unknown argument(s) {" ".join(extra)} (parameters go after '
-              '--ros-args; see --help)', file=sys.stdout if wanted else sys.stderr)
-        return 0 if wanted else 2
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _interrupt)
-    signal.signal(signal.SIGTERM, _interrupt)
-    node = None
-    status = 0
-    try:
-        node = node_class()
-        # A signal's Python handler runs only when the executor's wait returns: this timer
-        # bounds that wait and raises the stop, so Ctrl-C acts within 0.2 s on any node.
-        node.create_timer(0.2, _check_stop)
-        rclpy.spin(node)
-    except StartupError as error:
-        rclpy.logging.get_logger(node_class.NAME).fatal(str(error))
-        status = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            try:
-                node.stop_safely()
-            finally:
-                node.destroy_node()
-        rclpy.try_shutdown()
-    return status
-
-
-def run_tool(make_node, body, args):
-    """
-    Run a command-line tool as a node: ``body(node)`` returns the exit status.
-
-    Ctrl-C or SIGTERM ends it with status 130; the node and context are always cleaned up.
-    """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, signal.default_int_handler)
-    node = make_node()
-    node.create_timer(0.2, _check_stop, clock=STEADY_CLOCK)
-    try:
-        return body(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 130
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()

@@ -1,0 +1,127 @@
+# Copyright 2026 The tether_mpc authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Which node has which settings (:data:`NODE_SETTINGS`), and the settings only a node has.
+
+Each node declares its ROS parameters from the classes listed here for it, in this order; the
+offline simulator and the parameter-file tools read the same table. The classes defined here
+configure a node's plumbing (serial port, timers, watchdogs, bags), not a core block; the
+settings of a core block live beside it (``dmc``, ``plant``, ``safety``, ...).
+"""
+
+from dataclasses import dataclass
+
+from .dmc import DmcSettings
+from .ms5837 import DepthSettings
+from .plant import PlantSettings
+from .safety import SafetySettings
+from .settings import DepthEnvelope
+from .settings import setting
+from .settings import Settings
+from .settings import WinchLimits
+from .supervision import PublisherSettings
+from .supervision import SensorCheckSettings
+from .supervision import StepperSettings
+from .trajectory import TrajectorySettings
+
+
+@dataclass(frozen=True)
+class SerialSettings(Settings):
+    """The serial port of a node's board (docs/serial_protocol.md)."""
+
+    port: str = setting('', '', 'Serial device or pyserial URL of the board; empty: no board '
+                        '(topics only)')
+    baudrate: int = setting(115200, 'baud', 'Serial speed', low=1200, high=4000000)
+
+
+@dataclass(frozen=True)
+class ControllerSupervision(Settings):
+    """When the controller stops trusting its input."""
+
+    depth_timeout: float = setting(
+        0.25, 's', 'Depth older than this is stale: command zero speed until it returns',
+        low=0.01, high=60.0, runtime=True)
+    setpoint_timeout: float = setting(
+        0.5, 's', 'A setpoint preview older than this is stale: command zero speed until a new '
+        'one comes', low=0.01, high=60.0, runtime=True)
+
+
+@dataclass(frozen=True)
+class PlantNodeSettings(Settings):
+    """How the simulated plant node samples and how its motor driver fails safe."""
+
+    sample_period: float = setting(
+        0.05, 's', 'Period of the simulated pressure readings (use the control period)',
+        low=0.001, high=1.0)
+    rate_timeout: float = setting(
+        0.5, 's', 'The simulated motor driver stops when no pulse rate has come for this long',
+        low=0.01, high=60.0)
+
+
+@dataclass(frozen=True)
+class RecorderSettings(Settings):
+    """What the recorder writes, where, and how often it makes the bag safe."""
+
+    output: str = setting('', '', 'Bag folder to create; empty: bags/<date-time> here')
+    storage: str = setting('mcap', '', 'Bag storage', choices=('mcap', 'sqlite3'))
+    topics: str = setting(
+        '', '', 'Topics to record, separated by spaces or commas, relative to the namespace; '
+        'empty: every topic of the stack')
+    flush_period: float = setting(
+        1.0, 's', 'How often the bag is made readable on disk: a killed recorder loses at most '
+        'this much', low=0.05, high=60.0)
+    on_failure: str = setting(
+        'continue', '', 'When the bag cannot be written (a full disk) the recorder exits with '
+        'status 3, the bag kept as its last flush: continue (the winch goes on unrecorded) or '
+        'stop (it first sends winch/stop true, the operator-stop latch)',
+        choices=('continue', 'stop'))
+
+
+@dataclass(frozen=True)
+class PlayerSettings(Settings):
+    """What the player replays, and how."""
+
+    bag: str = setting('', '', 'Bag folder to play (required)')
+    rate: float = setting(1.0, '', 'Playback speed factor', low=0.01, high=100.0)
+    start_offset: float = setting(0.0, 's', 'Skip this much of the bag from its start',
+                                  low=0.0, high=1.0e6)
+    topics: str = setting(
+        '', '', 'Topics to play (as recorded, absolute), separated by spaces or commas; empty: '
+        'all')
+    remap: str = setting(
+        '', '', 'Topic renames FROM:=TO, separated by spaces or commas (TO relative to the '
+        'namespace or absolute)')
+    loop: bool = setting(False, '', 'Start again at the end')
+    start_delay: float = setting(1.0, 's', 'Wait this long before playing (subscribers connect)',
+                                 low=0.0, high=60.0)
+    wait_for_subscribers: int = setting(
+        0, '', 'Before start_delay, wait until every played topic has this many subscribers',
+        low=0, high=100)
+
+
+# The settings classes each node declares as parameters, in declaration order. The winch limits
+# are shared (the /** section); sim_plant's DepthSettings describe the simulated water.
+NODE_SETTINGS = {
+    'depth_sensor': (DepthSettings, SensorCheckSettings, SerialSettings),
+    'trajectory_publisher': (TrajectorySettings, PublisherSettings, DepthEnvelope, WinchLimits),
+    'dmc_controller': (DmcSettings, ControllerSupervision, DepthEnvelope, WinchLimits),
+    'stepper_pfm': (StepperSettings, SafetySettings, SerialSettings, DepthEnvelope,
+                    WinchLimits),
+    'sim_plant': (PlantSettings, PlantNodeSettings, DepthSettings, WinchLimits),
+    'recorder': (RecorderSettings,),
+    'player': (PlayerSettings,),
+}
+# The settings several nodes share: a parameter file holds them once, in its /** section.
+SHARED_SETTINGS = (WinchLimits, DepthEnvelope)
