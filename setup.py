@@ -38,7 +38,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'sim = tether_mpc.sim:main',
+            'sim = tether_mpc.tools.sim:main',
             'depth_sensor = tether_mpc.nodes.depth_sensor:main',
             'trajectory_publisher = tether_mpc.nodes.trajectory_publisher:main',
             'dmc_controller = tether_mpc.nodes.dmc_controller:main',

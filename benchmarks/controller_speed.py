@@ -35,10 +35,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from tether_mpc.core import dmc  # noqa: E402
 from tether_mpc.core.settings import WinchLimits  # noqa: E402
-from tether_mpc.params import collect_parameters  # noqa: E402
-from tether_mpc.params import config_dir  # noqa: E402
-from tether_mpc.params import load_cast  # noqa: E402
-from tether_mpc.sim import simulate  # noqa: E402
+from tether_mpc.io.params import collect_parameters  # noqa: E402
+from tether_mpc.io.params import config_dir  # noqa: E402
+from tether_mpc.io.params import load_cast  # noqa: E402
+from tether_mpc.tools.sim import simulate  # noqa: E402
 
 LIMITS = WinchLimits(depth_per_pulse=1e-4)
 

@@ -38,11 +38,11 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tether_mpc.compare import SHIPPED_RUNS  # noqa: E402
-from tether_mpc.params import collect_parameters  # noqa: E402
-from tether_mpc.params import config_dir  # noqa: E402
-from tether_mpc.params import load_cast  # noqa: E402
-from tether_mpc.sim import simulate  # noqa: E402
+from tether_mpc.io.params import collect_parameters  # noqa: E402
+from tether_mpc.io.params import config_dir  # noqa: E402
+from tether_mpc.io.params import load_cast  # noqa: E402
+from tether_mpc.tools.compare import SHIPPED_RUNS  # noqa: E402
+from tether_mpc.tools.sim import simulate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = (('mse_m2', '.2e'), ('rmse_m', '.4f'), ('pulses', '.0f'), ('pulse_rate_tv_hz', '.0f'))

@@ -24,10 +24,10 @@ import sys
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tether_mpc.compare import FIGURES  # noqa: E402
-from tether_mpc.compare import MODES  # noqa: E402
-from tether_mpc.compare import ratios  # noqa: E402
-from tether_mpc.compare import run_shipped  # noqa: E402
+from tether_mpc.tools.compare import FIGURES  # noqa: E402
+from tether_mpc.tools.compare import MODES  # noqa: E402
+from tether_mpc.tools.compare import ratios  # noqa: E402
+from tether_mpc.tools.compare import run_shipped  # noqa: E402
 
 
 def main():

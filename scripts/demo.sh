@@ -25,7 +25,7 @@ out="${1:-$TETHER_ROOT/out/demo}"
 "$(dirname "$0")/run_cast.sh" --cast "$TETHER_ROOT/config/casts/deep.yaml" \
     --params "$TETHER_ROOT/config/bench.yaml" --out "$out"
 tether_select_executables
-"$TETHER_PY" -m tether_mpc.report "$out" --out "$out" \
+"$TETHER_PY" -m tether_mpc.tools.report "$out" --out "$out" \
     --title "Deep cast (paper Figs. 12-13) on the ROS 2 stack, from its bag"
-"$TETHER_PY" -m tether_mpc.plotting "$out" --offline --out "$out/run.png" \
+"$TETHER_PY" -m tether_mpc.tools.run_figure "$out" --offline --out "$out/run.png" \
     --title "Deep cast (paper Figs. 12-13): dmc on the ROS 2 stack and offline"

@@ -56,4 +56,4 @@ if [ "$status" != 0 ]; then
     echo "open_loop: FAILED: $failure (logs in $STACK_OUT/logs)" >&2
     exit "$status"
 fi
-"$TETHER_PY" -m tether_mpc.identify "$STACK_OUT/bag" --out "$STACK_OUT/identified.yaml"
+"$TETHER_PY" -m tether_mpc.tools.identify "$STACK_OUT/bag" --out "$STACK_OUT/identified.yaml"

@@ -32,7 +32,7 @@ os.environ['ROS_DOMAIN_ID'] = str(100 + os.getpid() % 100)
 @pytest.fixture
 def stacks():
     """Stacks, probes, processes and emulated boards a test starts, ended after it, last first."""
-    from tether_mpc.emulator import PtyBoard
+    from tether_mpc.tools.emulator import PtyBoard
     from tether_mpc.stack import Stack
     started = []
     yield started

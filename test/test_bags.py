@@ -18,10 +18,10 @@ import subprocess
 
 from mcap.reader import make_reader
 import pytest
-from tether_mpc.bag import BagWriteError
-from tether_mpc.bag import BagWriter
-from tether_mpc.bag import read_bag
-from tether_mpc.bag import TYPESTORE
+from tether_mpc.io.bag import BagWriteError
+from tether_mpc.io.bag import BagWriter
+from tether_mpc.io.bag import read_bag
+from tether_mpc.io.bag import TYPESTORE
 
 FLOAT64 = 'std_msgs/msg/Float64'
 
@@ -156,7 +156,7 @@ def _garbage_bag(tmp_path, kind):
                                   'truncated'])
 def test_report_and_identify_refuse_a_garbage_bag_in_one_line(tool, kind, tmp_path, capsys):
     import importlib
-    main = importlib.import_module(f'tether_mpc.{tool}').main
+    main = importlib.import_module(f'tether_mpc.tools.{tool}').main
     bag = _garbage_bag(tmp_path, kind)
     assert main([str(bag), '--out', str(tmp_path / 'out')]) == 2
     error = capsys.readouterr().err
@@ -165,7 +165,7 @@ def test_report_and_identify_refuse_a_garbage_bag_in_one_line(tool, kind, tmp_pa
 
 
 def test_the_player_path_refuses_a_bag_whose_metadata_is_an_alias_bomb(tmp_path):
-    from tether_mpc.bag import raw_messages
+    from tether_mpc.io.bag import raw_messages
     bag = _garbage_bag(tmp_path, 'alias bomb')
     with pytest.raises(ValueError, match='alias'):
         next(raw_messages(bag))

@@ -28,9 +28,9 @@ from tether_mpc.core.step_response import consecutive_move_times
 from tether_mpc.core.step_response import dynamic_matrix
 from tether_mpc.core.step_response import StepResponse
 from tether_mpc.core.trajectory import TrajectorySettings
-from tether_mpc.params import collect_parameters
-from tether_mpc.params import node_settings
-from tether_mpc.sim import simulate
+from tether_mpc.io.params import collect_parameters
+from tether_mpc.io.params import node_settings
+from tether_mpc.tools.sim import simulate
 
 LIMITS = WinchLimits(max_pulse_rate=1500.0, max_pulse_accel=6000.0, depth_per_pulse=1e-4)
 TANK = ['/**.depth_per_pulse=1.0e-4', 'sim_plant.gain=1.0e-4',
@@ -177,8 +177,8 @@ def test_raw_noisy_step_response_degrades_paper_tracking():
 
 
 def test_paper_mode_falls_behind_on_the_deep_cast_where_the_limit_binds():
-    from tether_mpc.params import config_dir
-    from tether_mpc.params import load_cast
+    from tether_mpc.io.params import config_dir
+    from tether_mpc.io.params import load_cast
     folder = config_dir()
     run = simulate(load_cast(folder / 'casts/deep.yaml'),
                    collect_parameters([folder / 'bench.yaml']), dmc.PAPER)
@@ -253,7 +253,7 @@ def nominal_runs():
 
 
 def test_the_sweep_covers_every_runtime_setting_the_simulator_reads():
-    from tether_mpc.params import NODE_SETTINGS
+    from tether_mpc.io.params import NODE_SETTINGS
     swept = {cls for _, cls in SWEPT_SETTINGS}
     assert all(cls in NODE_SETTINGS[node] for node, cls in SWEPT_SETTINGS)
     assert len(RUNTIME_EXTREMES) == 2 * sum(

@@ -13,14 +13,20 @@
 # limitations under the License.
 
 
+from pathlib import Path
+
 from ament_flake8.main import main_with_errors
 import pytest
+
+# ament's configuration, plus: tether_mpc/io is named for its layer (files, bags, links) and
+# only ever imported as tether_mpc.io, so it shadows no builtin module.
+CONFIG = Path(__file__).with_name('flake8.ini')
 
 
 @pytest.mark.flake8
 @pytest.mark.linter
 def test_flake8():
-    rc, errors = main_with_errors(argv=[])
+    rc, errors = main_with_errors(argv=['--config', str(CONFIG)])
     assert rc == 0, \
         'Found %d code style errors / warnings:\n' % len(errors) + \
         '\n'.join(errors)

@@ -22,8 +22,8 @@ import pytest
 from tether_mpc.core.plant import PlantSettings
 from tether_mpc.core.plant import WinchPlant
 from tether_mpc.core.settings import WinchLimits
-from tether_mpc.identify import identify
-from tether_mpc.identify import lagged_travel
+from tether_mpc.tools.identify import identify
+from tether_mpc.tools.identify import lagged_travel
 
 
 def _open_loop(gain, lag, noise, profile, period=0.05, seed=3):
@@ -90,9 +90,9 @@ def test_lagged_travel_is_the_integral_of_a_first_order_lag():
 
 def test_identified_parameters_stay_inside_the_controllers_ranges(tmp_path):
     from tether_mpc.core.dmc import DmcSettings
-    from tether_mpc.identify import Identification
-    from tether_mpc.params import collect_parameters
-    from tether_mpc.params import node_settings
+    from tether_mpc.tools.identify import Identification
+    from tether_mpc.io.params import collect_parameters
+    from tether_mpc.io.params import node_settings
     path = tmp_path / 'identified.yaml'
     for noise in (0.0, 0.3):  # a perfect fit; a record far noisier than the estimator allows
         result = Identification(1.0e-4, 1e-6, 0.1, 0.01, noise, 500, [])

@@ -20,12 +20,12 @@ from pathlib import Path
 import pytest
 from tether_mpc.core.settings import SettingsError
 from tether_mpc.core.settings import WinchLimits
-from tether_mpc.params import collect_parameters
-from tether_mpc.params import NODE_SETTINGS
-from tether_mpc.params import node_settings
-from tether_mpc.params import parse_override
-from tether_mpc.params import read_parameter_file
-from tether_mpc.params import WILDCARD
+from tether_mpc.io.params import collect_parameters
+from tether_mpc.io.params import NODE_SETTINGS
+from tether_mpc.io.params import node_settings
+from tether_mpc.io.params import parse_override
+from tether_mpc.io.params import read_parameter_file
+from tether_mpc.io.params import WILDCARD
 import yaml
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
@@ -98,13 +98,13 @@ def test_malformed_overrides_and_files_are_refused(tmp_path):
 
 
 def test_the_defaults_file_is_what_the_code_generates():
-    from tether_mpc.params import defaults_text
+    from tether_mpc.io.params import defaults_text
     assert (CONFIG / 'tether_mpc.yaml').read_text() == defaults_text(), (
-        'regenerate: python -m tether_mpc.params --defaults > config/tether_mpc.yaml')
+        'regenerate: python -m tether_mpc.io.params --defaults > config/tether_mpc.yaml')
 
 
 def test_a_rendered_file_reads_back_to_the_same_parameters(tmp_path):
-    from tether_mpc.params import render_parameter_file
+    from tether_mpc.io.params import render_parameter_file
     merged = collect_parameters([CONFIG / 'tank_displacement.yaml'],
                                 ['dmc_controller.mode=paper', '/**.max_pulse_rate=1200'])
     path = tmp_path / 'p.yaml'
@@ -113,17 +113,17 @@ def test_a_rendered_file_reads_back_to_the_same_parameters(tmp_path):
 
 
 def test_the_documented_parameter_table_is_what_the_code_declares():
-    from tether_mpc.params import parameters_markdown
+    from tether_mpc.io.params import parameters_markdown
     page = (CONFIG.parent / 'docs' / 'parameters.md').read_text()
     table = page.split('<!-- parameters -->\n')[1].split('<!-- /parameters -->')[0]
     assert table == parameters_markdown(), (
-        'regenerate the table in docs/parameters.md: python -m tether_mpc.params --markdown')
+        'regenerate the table in docs/parameters.md: python -m tether_mpc.io.params --markdown')
 
 
 def test_each_table_row_describes_that_nodes_own_parameter():
     # Two nodes may use one name for different things (noise_std: the plant's noise, the
     # controller's expected noise); each row must carry its own node's meaning.
-    from tether_mpc.params import parameters_markdown
+    from tether_mpc.io.params import parameters_markdown
     rows = {tuple(cell.strip(' `') for cell in line.split('|')[1:3]): line
             for line in parameters_markdown().splitlines()[2:]}
     for node, classes in NODE_SETTINGS.items():
@@ -156,7 +156,7 @@ HOSTILE_YAML = [
 @pytest.mark.parametrize('text, message', HOSTILE_YAML)
 def test_hostile_cast_plan_text_is_refused_in_one_short_line(text, message):
     from tether_mpc.core.trajectory import CastPlanError
-    from tether_mpc.params import parse_cast
+    from tether_mpc.io.params import parse_cast
     with pytest.raises(CastPlanError) as error:
         parse_cast(text)
     assert message in str(error.value)
@@ -171,7 +171,7 @@ def test_hostile_cast_plan_text_is_refused_in_one_short_line(text, message):
 ])
 def test_hostile_parameter_files_are_refused_by_the_checker_with_exit_2(text, message,
                                                                         tmp_path, capsys):
-    from tether_mpc.params import main
+    from tether_mpc.io.params import main
     path = tmp_path / 'p.yaml'
     path.write_bytes(text if isinstance(text, bytes) else text.encode())
     with pytest.raises(SettingsError, match=message):
@@ -188,7 +188,7 @@ def test_hostile_parameter_files_are_refused_by_the_checker_with_exit_2(text, me
     ('dmc_controller.move_weight=' + '[0.5, ' * 30 + ']' * 30, 'expected a number, got'),
 ])
 def test_the_checker_refuses_hostile_overrides_in_one_short_line(override, message, capsys):
-    from tether_mpc.params import main
+    from tether_mpc.io.params import main
     assert main(['--set', override]) == 2
     error = capsys.readouterr().err
     assert message in error and error.count('\n') == 1 and len(error) < 300
@@ -197,8 +197,8 @@ def test_the_checker_refuses_hostile_overrides_in_one_short_line(override, messa
 
 def test_a_cast_file_that_takes_no_time_is_refused_by_the_run_check(tmp_path, capsys):
     from tether_mpc.core.trajectory import CastPlanError
-    from tether_mpc.params import load_cast
-    from tether_mpc.stack import main
+    from tether_mpc.io.params import load_cast
+    from tether_mpc.tools.prepare import main
     empty = tmp_path / 'empty.yaml'
     empty.write_text('segments: [{depth: -0.0}]\n')
     with pytest.raises(CastPlanError, match='takes no time'):

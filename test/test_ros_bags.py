@@ -21,7 +21,7 @@ from mcap.reader import make_reader
 import pytest
 from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Float64
-from tether_mpc.bag import read_bag
+from tether_mpc.io.bag import read_bag
 from tether_mpc.nodes.qos import deep
 from tether_mpc.nodes.qos import SENSOR_QOS
 from tether_mpc.stack import Probe

@@ -34,12 +34,11 @@ from rcl_interfaces.srv import SetParameters
 from std_msgs.msg import Float64
 from std_msgs.msg import String
 from tether_mpc.core.trajectory import DONE
+from tether_mpc.io.params import collect_parameters
+from tether_mpc.io.params import load_cast
 from tether_mpc.nodes.qos import COMMAND_QOS
 from tether_mpc.nodes.qos import LATCHED_QOS
 from tether_mpc.nodes.qos import SENSOR_QOS
-from tether_mpc.params import collect_parameters
-from tether_mpc.params import load_cast
-from tether_mpc.sim import simulate
 from tether_mpc.stack import executable
 from tether_mpc.stack import last
 from tether_mpc.stack import node_log
@@ -48,6 +47,7 @@ from tether_mpc.stack import processes_of
 from tether_mpc.stack import ros_env
 from tether_mpc.stack import run_cast_script
 from tether_mpc.stack import start_cast_script
+from tether_mpc.tools.sim import simulate
 
 pytestmark = pytest.mark.ros
 
@@ -73,10 +73,10 @@ def test_tank_cast_on_the_running_stack_is_tracked_and_agrees_with_offline(
     assert online['pulses'] == pytest.approx(offline['pulses'], rel=0.05)
     assert online['controller'] == 'dmc' and online['qp_fallbacks'] == 0
     # The run was recorded; the report rebuilt from the bag scores it the same.
-    from tether_mpc.report import main as report
+    from tether_mpc.tools.report import main as report
     assert report([str(out), '--json']) == 0
     assert (out / 'report.png').stat().st_size > 10000
-    from tether_mpc.report import load_run
+    from tether_mpc.tools.report import load_run
     _, replayed = load_run(out)
     # Both heard the same best-effort stream; on a loaded machine one may miss a few.
     assert replayed['samples'] == pytest.approx(online['samples'], rel=0.03)
@@ -380,7 +380,7 @@ def test_a_board_unplugged_mid_cast_and_a_payload_held_fast_are_caught(tmp_path)
                     'hold_time: 4.0}]}')
     script = start_cast_script(out, '--emulate', '--cast', str(plan), '--params',
                                str(CONFIG / 'bench.yaml'), '--start-delay', '0.5')
-    emulator = subprocess.run(['pgrep', '-f', f'tether_mpc.emulator.*{out}'],
+    emulator = subprocess.run(['pgrep', '-f', f'tether_mpc.tools.emulator.*{out}'],
                               capture_output=True, text=True).stdout.split()
     assert len(emulator) == 1
     time.sleep(2.0)

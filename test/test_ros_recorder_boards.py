@@ -24,15 +24,10 @@ import pytest
 from std_msgs.msg import Float64
 from std_msgs.msg import String
 from test_bags import small_disk  # noqa: F401 (a fixture)
-from tether_mpc.bag import read_bag
 from tether_mpc.core.ms5837 import crc4
 from tether_mpc.core.ms5837 import DepthConverter
 from tether_mpc.core.settings import WinchLimits
-from tether_mpc.emulator import COEFFICIENTS
-from tether_mpc.emulator import PROM
-from tether_mpc.emulator import raw_for
-from tether_mpc.emulator import SensorBoard
-from tether_mpc.emulator import StepperBoard
+from tether_mpc.io.bag import read_bag
 from tether_mpc.nodes.qos import COMMAND_QOS
 from tether_mpc.nodes.qos import LATCHED_QOS
 from tether_mpc.nodes.qos import SENSOR_QOS
@@ -40,6 +35,11 @@ from tether_mpc.nodes.recorder import RECORDING_FAILED
 from tether_mpc.stack import last
 from tether_mpc.stack import Probe
 from tether_mpc.stack import Stack
+from tether_mpc.tools.emulator import COEFFICIENTS
+from tether_mpc.tools.emulator import PROM
+from tether_mpc.tools.emulator import raw_for
+from tether_mpc.tools.emulator import SensorBoard
+from tether_mpc.tools.emulator import StepperBoard
 import yaml
 
 pytestmark = pytest.mark.ros

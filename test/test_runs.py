@@ -16,7 +16,7 @@
 
 import pytest
 
-from tether_mpc.runs import PlanTracker
+from tether_mpc.io.runs import PlanTracker
 
 
 def _state(state, now, plan=1, **times):

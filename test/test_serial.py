@@ -22,11 +22,11 @@ from tether_mpc.core.ms5837 import compensate
 from tether_mpc.core.protocol import checksum
 from tether_mpc.core.protocol import numbers
 from tether_mpc.core.settings import WinchLimits
-from tether_mpc.emulator import PROM
-from tether_mpc.emulator import raw_for
-from tether_mpc.emulator import SensorBoard
-from tether_mpc.emulator import StepperBoard
-from tether_mpc.serial_link import SerialLink
+from tether_mpc.io.serial_link import SerialLink
+from tether_mpc.tools.emulator import PROM
+from tether_mpc.tools.emulator import raw_for
+from tether_mpc.tools.emulator import SensorBoard
+from tether_mpc.tools.emulator import StepperBoard
 
 
 def test_raw_readings_invert_the_datasheet_compensation():

@@ -21,12 +21,12 @@ import sys
 
 import pytest
 
-from tether_mpc.compare import ratios
-from tether_mpc.compare import run_shipped
 from tether_mpc.core.dmc import DMC
 from tether_mpc.core.dmc import PAPER
-from tether_mpc.sim import main
-from tether_mpc.sim import simulate
+from tether_mpc.tools.compare import ratios
+from tether_mpc.tools.compare import run_shipped
+from tether_mpc.tools.sim import main
+from tether_mpc.tools.sim import simulate
 
 SHIPPED = {name: (table2, runs) for name, table2, runs in run_shipped()}
 # Paper mode is at the time-optimal bound on this run (docs/benchmarks.md, "Where the targets
@@ -53,9 +53,9 @@ def test_dmc_beats_the_paper_on_every_shipped_run(name):
 def test_the_deep_cast_holds_at_max_depth_offline_as_the_running_stack_does():
     # The winch driver runs between the controller and the plant offline too: at the 10 m hold
     # its envelope refuses paying out further, so the payload does not sag below max_depth.
-    from tether_mpc.params import collect_parameters
-    from tether_mpc.params import config_dir
-    from tether_mpc.params import load_cast
+    from tether_mpc.io.params import collect_parameters
+    from tether_mpc.io.params import config_dir
+    from tether_mpc.io.params import load_cast
     folder = config_dir()
     for mode in (DMC, PAPER):
         run = simulate(load_cast(folder / 'casts/deep.yaml'),
@@ -117,7 +117,7 @@ def test_cli_refuses_bad_input_with_exit_status_2(arguments, message, capsys):
 
 def test_module_runs_as_a_program():
     result = subprocess.run(
-        [sys.executable, '-m', 'tether_mpc.sim', '--cast', 'config/casts/tank.yaml',
+        [sys.executable, '-m', 'tether_mpc.tools.sim', '--cast', 'config/casts/tank.yaml',
          '--params', 'config/tank.yaml'], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert 'true_mse_m2' in result.stdout
@@ -155,8 +155,8 @@ def test_cli_refuses_hostile_input_in_one_line_with_exit_status_2(cast, argument
 
 
 def test_compare_and_plotting_refuse_what_they_cannot_read_or_write(tmp_path, capsys):
-    from tether_mpc.compare import main as compare_main
-    from tether_mpc.plotting import main as plotting_main
+    from tether_mpc.tools.compare import main as compare_main
+    from tether_mpc.tools.run_figure import main as plotting_main
     cast = tmp_path / 'cast.yaml'
     cast.write_text('segments: [{depth: 0.2, move_time: 2.0}]\n')
     assert compare_main(['--cast', str(cast), '--plot', '/nonexistent/x.png']) == 2

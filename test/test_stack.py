@@ -20,13 +20,13 @@ import subprocess
 import numpy as np
 import pytest
 from tether_mpc.core.settings import SettingsError
-from tether_mpc.params import collect_parameters
-from tether_mpc.params import read_parameter_file
-from tether_mpc.runs import read_samples
-from tether_mpc.runs import rebuild_run
-from tether_mpc.runs import write_samples
-from tether_mpc.sim import simulate
-from tether_mpc.stack import prepare
+from tether_mpc.io.params import collect_parameters
+from tether_mpc.io.params import read_parameter_file
+from tether_mpc.io.runs import read_samples
+from tether_mpc.io.runs import rebuild_run
+from tether_mpc.io.runs import write_samples
+from tether_mpc.tools.prepare import prepare
+from tether_mpc.tools.sim import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 CAST = ROOT / 'config' / 'casts' / 'tank.yaml'

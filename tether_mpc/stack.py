@@ -13,82 +13,23 @@
 # limitations under the License.
 
 """
-One run's checked parameters and cast, and the harness that starts and probes node processes.
+The harness with which the process tests and the benchmarks start and probe the real executables.
 
-Usage (``scripts/run_cast.sh`` calls it before starting any node)::
-
-    python -m tether_mpc.stack --out DIR [--cast CAST.yaml] [--params P.yaml]...
-        [--set NODE.PARAM=VALUE]... [--start-delay S]
-
-Also :class:`Stack` (node processes) and :class:`Probe` (a node in this process), with which
-the integration tests and the benchmarks drive the real executables.
-
-Writes ``DIR/params.yaml`` (the shipped defaults, then each ``--params`` file, then each
-``--set``, every node keyed ``/**/NODE`` so it matches in any namespace) and ``DIR/cast.yaml``,
-checks both exactly as the nodes will, and prints the cast's length in seconds. Bad input
-exits with status 2 and the reason, before anything has started.
+:class:`Stack` (node processes, or the one-process ``buoy``, prepared by
+:func:`tether_mpc.tools.prepare.prepare`), :class:`Probe` (a node in this process), and the
+helpers that run the stack scripts.
 """
 
-import argparse
 import math
 import os
 from pathlib import Path
 import re
-import shutil
 import signal
 import subprocess
 import sys
 import time
 
-from .core.settings import SettingsError
-from .core.trajectory import CastPlanError
-from .core.trajectory import Trajectory
-from .params import check_nodes
-from .params import collect_parameters
-from .params import config_dir
-from .params import load_cast
-from .params import NODE_KEY
-from .params import NODE_SETTINGS
-from .params import node_settings
-from .params import render_parameter_file
-
-
-def prepare(out, cast=None, params=(), overrides=(), start_delay=None):
-    """
-    Write ``out/params.yaml`` (and ``out/cast.yaml``); return the cast's length, s (0 if none).
-
-    Raises
-    ------
-    SettingsError, CastPlanError
-        For a parameter or cast the nodes would refuse.
-
-    """
-    files = [os.path.join(config_dir(), 'tether_mpc.yaml')] + list(params)
-    extra = list(overrides)
-    os.makedirs(out, exist_ok=True)
-    duration = 0.0
-    if cast:
-        cast_copy = os.path.abspath(os.path.join(out, 'cast.yaml'))
-        if os.path.abspath(cast) != cast_copy:
-            try:
-                shutil.copyfile(cast, cast_copy)
-            except OSError as error:
-                raise CastPlanError(f'cannot read cast plan {cast}: {error.strerror}') from None
-        extra.append(f'trajectory_publisher.cast_file={cast_copy}')
-    if start_delay is not None:
-        extra.append(f'trajectory_publisher.start_delay={float(start_delay)!r}')
-    merged = collect_parameters(files, extra)
-    check_nodes(merged)
-    for node in NODE_SETTINGS:
-        node_settings(merged, node)
-    if cast:
-        duration = Trajectory.from_settings(
-            load_cast(cast), node_settings(merged, 'trajectory_publisher')).duration
-    with open(os.path.join(out, 'params.yaml'), 'w', encoding='utf-8') as stream:
-        stream.write('# Parameters of this run: the defaults, the --params files, the --set '
-                     'values.\n')
-        stream.write(render_parameter_file(merged, node_key=NODE_KEY))
-    return duration
+from .tools.prepare import prepare
 
 
 EXECUTABLES = Path(sys.prefix) / 'lib' / 'tether_mpc'
@@ -274,26 +215,3 @@ def ros_env():
         raise RuntimeError('set ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID '
                            'before starting nodes')
     return env
-
-
-def main(argv=None):
-    """Command-line entry point; returns the exit status."""
-    parser = argparse.ArgumentParser(prog='python -m tether_mpc.stack',
-                                     description='Check and write the parameters of one run.')
-    parser.add_argument('--out', required=True, help='run folder')
-    parser.add_argument('--cast', help='cast plan YAML file')
-    parser.add_argument('--params', action='append', default=[], help='parameter file')
-    parser.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE')
-    parser.add_argument('--start-delay', type=float, help='seconds before the cast starts')
-    args = parser.parse_args(argv)
-    try:
-        duration = prepare(args.out, args.cast, args.params, args.set, args.start_delay)
-    except (SettingsError, CastPlanError) as error:
-        print(f'error: {error}', file=sys.stderr)
-        return 2
-    print(f'{duration:.3f}')
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -35,7 +35,7 @@ stack_out_folder() {
     STACK_OUT="$(cd "$STACK_OUT" && pwd)"
 }
 
-# stack_prepare ARGS...: check and write STACK_OUT/params.yaml (python -m tether_mpc.stack
+# stack_prepare ARGS...: check and write STACK_OUT/params.yaml (python -m tether_mpc.tools.prepare
 # arguments, after STACK_ARGS); sets STACK_DURATION (the cast's length, s) and STACK_BAG (default
 # STACK_OUT/bag). Returns 2 on bad input (1 when the executables cannot be had), before
 # anything starts.
@@ -58,7 +58,7 @@ stack_prepare() {
                 --set "depth_sensor.port=$STACK_OUT/dev/sensor")
         STACK_NODES=("${STACK_NODES[@]/sim_plant/}")
     fi
-    STACK_DURATION="$("$TETHER_PY" -m tether_mpc.stack --out "$STACK_OUT" "${STACK_ARGS[@]}" "$@" \
+    STACK_DURATION="$("$TETHER_PY" -m tether_mpc.tools.prepare --out "$STACK_OUT" "${STACK_ARGS[@]}" "$@" \
         --set "trajectory_publisher.wait_for_subscribers=$listeners" \
         --set "recorder.output=$STACK_BAG" "${boards[@]}")" || return 2
     STACK_ROS_ARGS=(--ros-args --params-file "$STACK_OUT/params.yaml")
@@ -97,7 +97,7 @@ stack_start_nodes() {
         sleep 0.5  # the recorder's subscriptions exist before the first message is sent
     fi
     if [ "${STACK_EMULATE:-0}" = 1 ]; then
-        stack_spawn emulator "$TETHER_PY" -m tether_mpc.emulator \
+        stack_spawn emulator "$TETHER_PY" -m tether_mpc.tools.emulator \
             --params "$STACK_OUT/params.yaml" \
             --stepper "$STACK_OUT/dev/stepper" --sensor "$STACK_OUT/dev/sensor"
         echo "started the board emulator (pid ${STACK_PIDS[emulator]}): $STACK_OUT/dev/stepper," \

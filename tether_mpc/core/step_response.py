@@ -107,7 +107,7 @@ class StepResponse:
         Notes
         -----
         Raw noisy samples give a noisy model, and the paper showed that this ruins control;
-        prefer fitting a transfer function (``tether_mpc.identify``) and using
+        prefer fitting a transfer function (``tether_mpc.tools.identify``) and using
         :meth:`from_transfer_function`.
 
         """

@@ -23,7 +23,7 @@ def poll_board(node, link, board):
     ----------
     node : SettingsNode
         The node the board belongs to (its ``warnings`` throttle the faults).
-    link : tether_mpc.serial_link.SerialLink
+    link : tether_mpc.io.serial_link.SerialLink
         The board's link.
     board : str
         The board's name, for the warnings.

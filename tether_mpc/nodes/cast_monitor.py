@@ -46,11 +46,11 @@ from .qos import deep
 from .qos import LATCHED_QOS
 from .qos import SENSOR_QOS
 from ..core.cast_state import parse_cast_state
-from ..params import collect_parameters
-from ..runs import PlanTracker
-from ..runs import score
-from ..runs import SIGNALS
-from ..runs import write_samples
+from ..io.params import collect_parameters
+from ..io.runs import PlanTracker
+from ..io.runs import score
+from ..io.runs import SIGNALS
+from ..io.runs import write_samples
 
 TAIL = 0.3  # s recorded after the plan ends, so its last samples have a next pulse rate
 

@@ -57,7 +57,7 @@ from ..core.supervision import PressureCheck
 from ..core.supervision import SensorCheckSettings
 from ..core.supervision import tare_refusal
 from ..core.supervision import Watchdog
-from ..serial_link import SerialLink
+from ..io.serial_link import SerialLink
 
 
 # s: the PROM asked for at connect takes a round trip; raw readings before it are expected.

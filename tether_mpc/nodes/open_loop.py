@@ -23,7 +23,7 @@ Usage::
 After a second at rest, each ``RATE:SECONDS`` step is held for its time (pulse rate in Hz,
 positive paying out); the tool publishes ``winch/cmd_vel`` every ``period`` (converted with
 ``depth_per_pulse``, which ``stepper_pfm`` converts back), then zero, and exits. Record it
-(``recorder``) and fit it with ``python -m tether_mpc.identify``.
+(``recorder``) and fit it with ``python -m tether_mpc.tools.identify``.
 """
 
 import argparse
@@ -40,8 +40,8 @@ from .qos import COMMAND_QOS
 from ..core.settings import SettingsError
 from ..core.settings import WinchLimits
 from ..core.stepper import pulse_rate_to_speed
-from ..params import collect_parameters
-from ..params import node_settings
+from ..io.params import collect_parameters
+from ..io.params import node_settings
 
 DEFAULT_PROFILE = '600:2 0:1 -600:2 0:1 1200:1.5 0:1 -1200:1.5 0:1'
 

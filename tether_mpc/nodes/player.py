@@ -33,9 +33,9 @@ from .settings_node import SettingsNode
 from .settings_node import StartupError
 from .topics import message_class
 from .topics import STACK_TOPICS
-from ..bag import raw_messages
 from ..core.node_settings import NODE_SETTINGS
 from ..core.node_settings import PlayerSettings
+from ..io.bag import raw_messages
 
 
 def stack_qos(topic):

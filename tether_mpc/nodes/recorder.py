@@ -48,10 +48,10 @@ from .settings_node import SettingsNode
 from .settings_node import StartupError
 from .topics import message_class
 from .topics import STACK_TOPICS
-from ..bag import BagWriteError
-from ..bag import BagWriter
 from ..core.node_settings import NODE_SETTINGS
 from ..core.node_settings import RecorderSettings
+from ..io.bag import BagWriteError
+from ..io.bag import BagWriter
 
 
 # Topics whose listeners a run waits for before it starts (see the module docstring).

@@ -45,8 +45,8 @@ from .qos import RESULT_QOS
 from .throttle import ThrottledWarnings
 from ..core.node_settings import NODE_SETTINGS
 from ..core.settings import SettingsError
-from ..params import node_parameters
-from ..params import read_parameter_file
+from ..io.params import node_parameters
+from ..io.params import read_parameter_file
 
 # Parameters every rclpy node declares by itself.
 USE_SIM_TIME = 'use_sim_time'

@@ -68,7 +68,7 @@ from ..core.settings import WinchLimits
 from ..core.stepper import speed_to_pulse_rate
 from ..core.supervision import StepperSettings
 from ..core.winch import WinchDriver
-from ..serial_link import SerialLink
+from ..io.serial_link import SerialLink
 
 WATCH_PERIOD = 0.05    # s: how often the watchdog looks, and the ramp-down step
 HEARTBEAT = 0.2        # s: the applied rate is republished at least this often

@@ -61,8 +61,8 @@ from ..core.trajectory import HOLDING
 from ..core.trajectory import move_plan
 from ..core.trajectory import plan_from
 from ..core.trajectory import Trajectory
-from ..params import load_cast
-from ..params import parse_cast
+from ..io.params import load_cast
+from ..io.params import parse_cast
 
 # What a hostile plan can raise besides CastPlanError: still a refusal, never a crash.
 PLAN_ERRORS = (ValueError, ArithmeticError, LookupError, TypeError, RecursionError)

@@ -18,7 +18,7 @@ Offline closed-loop simulator: the nodes' core logic in one process, far faster 
 
 Usage::
 
-    python -m tether_mpc.sim --cast CAST.yaml [--params PARAMS.yaml] [--controller paper|dmc]
+    python -m tether_mpc.tools.sim --cast CAST.yaml [--params PARAMS.yaml] [--controller paper|dmc]
         [--set NODE.PARAM=VALUE]... [--seed N] [--duration S] [--json] [--plot FILE.png]
 
 Each node's settings come from its own section of the parameter file, as the running stack's
@@ -36,25 +36,25 @@ import sys
 
 import numpy as np
 
-from .core import dmc
-from .core.cast_state import cast_state
-from .core.metrics import summarize
-from .core.node_settings import PlantNodeSettings
-from .core.plant import PlantSettings
-from .core.plant import WinchPlant
-from .core.settings import SettingsError
-from .core.settings import shorten
-from .core.settings import WinchLimits
-from .core.stepper import pulse_rate_to_speed
-from .core.stepper import PulseLimiter
-from .core.stepper import speed_to_pulse_rate
-from .core.trajectory import CastPlanError
-from .core.trajectory import Trajectory
-from .core.winch import WinchDriver
-from .params import check_nodes
-from .params import collect_parameters
-from .params import load_cast
-from .params import node_settings
+from ..core import dmc
+from ..core.cast_state import cast_state
+from ..core.metrics import summarize
+from ..core.node_settings import PlantNodeSettings
+from ..core.plant import PlantSettings
+from ..core.plant import WinchPlant
+from ..core.settings import SettingsError
+from ..core.settings import shorten
+from ..core.settings import WinchLimits
+from ..core.stepper import pulse_rate_to_speed
+from ..core.stepper import PulseLimiter
+from ..core.stepper import speed_to_pulse_rate
+from ..core.trajectory import CastPlanError
+from ..core.trajectory import Trajectory
+from ..core.winch import WinchDriver
+from ..io.params import check_nodes
+from ..io.params import collect_parameters
+from ..io.params import load_cast
+from ..io.params import node_settings
 
 # Longest run simulated, control periods (a day at 0.05 s; ~100 MB of signals, minutes to run).
 MAX_STEPS = 2_000_000
@@ -86,7 +86,7 @@ def simulate(plan, parameters=None, controller=None, seed=None, duration=None, m
         Cast plan (see :class:`tether_mpc.core.trajectory.Trajectory`).
     parameters : dict, optional
         Merged parameters ``{node: {param: value}}``
-        (:func:`tether_mpc.params.collect_parameters`).
+        (:func:`tether_mpc.io.params.collect_parameters`).
     controller : str, optional
         ``'dmc'`` or ``'paper'``; overrides ``dmc_controller.mode``.
     seed : int, optional
@@ -195,7 +195,7 @@ def simulate(plan, parameters=None, controller=None, seed=None, duration=None, m
 
 def _parser():
     parser = argparse.ArgumentParser(
-        prog='python -m tether_mpc.sim',
+        prog='python -m tether_mpc.tools.sim',
         description='Run a cast plan through the DMC loop offline (no ROS), faster than real '
                     'time, and print its metrics.')
     parser.add_argument('--cast', required=True, help='cast plan YAML file')

@@ -25,15 +25,15 @@ import math
 
 import numpy as np
 
-from .core.cast_state import PAUSED
-from .core.cast_state import RESUMED
-from .core.dmc import DmcSettings
-from .core.metrics import summarize
-from .core.plant import PlantSettings
-from .core.settings import WinchLimits
-from .core.trajectory import DONE
-from .core.trajectory import HOLDING
 from .params import node_settings
+from ..core.cast_state import PAUSED
+from ..core.cast_state import RESUMED
+from ..core.dmc import DmcSettings
+from ..core.metrics import summarize
+from ..core.plant import PlantSettings
+from ..core.settings import WinchLimits
+from ..core.trajectory import DONE
+from ..core.trajectory import HOLDING
 
 # Name in a run: topic, relative to the stack's namespace.
 SIGNALS = {'depth': 'depth', 'true_depth': 'sim/true_depth', 'setpoint': 'depth_setpoint',

@@ -17,7 +17,7 @@ Identify the winch from an open-loop test: depth per pulse (the integrator gain)
 
 Usage::
 
-    python -m tether_mpc.identify BAG_OR_RUN_DIR [--out PARAMS.yaml] [--namespace NS]
+    python -m tether_mpc.tools.identify BAG_OR_RUN_DIR [--out PARAMS.yaml] [--namespace NS]
 
 The model is the controller's: ``depth(t) = depth(0) + K * integral of r_f``, where ``r_f``
 follows the applied pulse rate ``r`` through a first-order lag ``tau``. For each ``tau`` on a
@@ -39,8 +39,8 @@ import sys
 
 import numpy as np
 
-from .core.dmc import DmcSettings
-from .params import NODE_KEY
+from ..core.dmc import DmcSettings
+from ..io.params import NODE_KEY
 
 LAG_GRID = np.concatenate([[0.0], np.geomspace(0.005, 5.0, 60)])  # s
 
@@ -202,7 +202,7 @@ def load_open_loop(path, namespace=None):
     """Return ``(time, depth, pulse_rate)`` from a bag (or a run folder holding ``bag/``)."""
     from .report import find_bag
     from .report import read_recorded
-    from .runs import rebuild_run
+    from ..io.runs import rebuild_run
     bag = find_bag(path)
     messages = read_recorded(bag)
     depths = sorted(t for t in messages if t.endswith('/depth'))
@@ -225,7 +225,7 @@ def load_open_loop(path, namespace=None):
 
 def main(argv=None):
     """Command-line entry point; returns the exit status."""
-    parser = argparse.ArgumentParser(prog='python -m tether_mpc.identify',
+    parser = argparse.ArgumentParser(prog='python -m tether_mpc.tools.identify',
                                      description='Fit the winch gain and lag to an open-loop '
                                                  'recording.')
     parser.add_argument('bag', help='bag folder, or a run folder holding bag/')

@@ -25,11 +25,11 @@ import time
 
 import serial
 
-from .core.protocol import decode
-from .core.protocol import encode
-from .core.protocol import LineSplitter
-from .core.protocol import ProtocolError
-from .core.protocol import Sequence
+from ..core.protocol import decode
+from ..core.protocol import encode
+from ..core.protocol import LineSplitter
+from ..core.protocol import ProtocolError
+from ..core.protocol import Sequence
 
 
 class SerialLink:

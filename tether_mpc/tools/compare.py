@@ -18,7 +18,8 @@ Run one cast with both controllers on the same plant and seed, and compare them.
 
 Usage::
 
-    python -m tether_mpc.compare --cast CAST.yaml [--params P.yaml]... [--set NODE.PARAM=V]...
+    python -m tether_mpc.tools.compare --cast CAST.yaml [--params P.yaml]...
+        [--set NODE.PARAM=V]...
         [--seed N] [--plot FILE.png] [--json-out FILE.json]
 """
 
@@ -26,15 +27,15 @@ import argparse
 import json
 import sys
 
-from .core.dmc import DMC
-from .core.dmc import PAPER
-from .core.settings import SettingsError
-from .core.settings import shorten
-from .core.trajectory import CastPlanError
-from .params import collect_parameters
-from .params import config_dir
-from .params import load_cast
 from .sim import simulate
+from ..core.dmc import DMC
+from ..core.dmc import PAPER
+from ..core.settings import SettingsError
+from ..core.settings import shorten
+from ..core.trajectory import CastPlanError
+from ..io.params import collect_parameters
+from ..io.params import config_dir
+from ..io.params import load_cast
 
 MODES = (PAPER, DMC)
 FIGURES = ('mse_m2', 'true_mse_m2', 'rmse_m', 'max_abs_error_m', 'hold_rmse_m',
@@ -73,7 +74,8 @@ def ratios(runs):
 
 def main(argv=None):
     """Command-line entry point; returns the exit status."""
-    parser = argparse.ArgumentParser(prog='python -m tether_mpc.compare', description=__doc__)
+    parser = argparse.ArgumentParser(prog='python -m tether_mpc.tools.compare',
+                                     description=__doc__)
     parser.add_argument('--cast', required=True, help='cast plan YAML file')
     parser.add_argument('--params', action='append', default=[], help='ROS 2 parameter file')
     parser.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE')

@@ -17,7 +17,7 @@ Report recorded runs: the summary metrics and figures in the style of the paper'
 
 Usage::
 
-    python -m tether_mpc.report RUN_DIR_OR_BAG [RUN_DIR_OR_BAG ...] [--label NAME]...
+    python -m tether_mpc.tools.report RUN_DIR_OR_BAG [RUN_DIR_OR_BAG ...] [--label NAME]...
         [--out DIR] [--json]
 
 A run folder of ``scripts/run_cast.sh`` (its ``bag/`` and ``params.yaml``) or a bare bag
@@ -31,13 +31,13 @@ import json
 from pathlib import Path
 import sys
 
-from .bag import read_bag
-from .core.settings import shorten
-from .params import collect_parameters
-from .params import config_dir
-from .runs import PlanTracker
-from .runs import score
-from .runs import SIGNALS
+from ..core.settings import shorten
+from ..io.bag import read_bag
+from ..io.params import collect_parameters
+from ..io.params import config_dir
+from ..io.runs import PlanTracker
+from ..io.runs import score
+from ..io.runs import SIGNALS
 
 
 def find_bag(path):
@@ -65,7 +65,7 @@ def load_run(path):
     Returns
     -------
     tuple
-        ``(run, summary)`` as :func:`tether_mpc.runs.score` gives.
+        ``(run, summary)`` as :func:`tether_mpc.io.runs.score` gives.
 
     """
     bag = find_bag(path)
@@ -91,7 +91,7 @@ def load_run(path):
 
 def main(argv=None):
     """Command-line entry point; returns the exit status."""
-    parser = argparse.ArgumentParser(prog='python -m tether_mpc.report',
+    parser = argparse.ArgumentParser(prog='python -m tether_mpc.tools.report',
                                      description='Summary metrics and figures of recorded runs.')
     parser.add_argument('runs', nargs='+', help='run folder or bag folder')
     parser.add_argument('--label', action='append', default=[],

@@ -17,7 +17,7 @@ Firmware emulator: the stepper board and the MS5837 sensor board, on pseudo-term
 
 Usage::
 
-    python -m tether_mpc.emulator --stepper PATH --sensor PATH [--params P.yaml]...
+    python -m tether_mpc.tools.emulator --stepper PATH --sensor PATH [--params P.yaml]...
         [--set NODE.PARAM=VALUE]... [--mode pt|raw]
 
 Each board speaks the line protocol (``docs/serial_protocol.md``) on a pseudo-terminal whose
@@ -40,23 +40,23 @@ import sys
 import time
 import tty
 
-from .core.ms5837 import compensate
-from .core.ms5837 import crc4
-from .core.ms5837 import DepthConverter
-from .core.ms5837 import DepthSettings
-from .core.node_settings import PlantNodeSettings
-from .core.plant import PlantSettings
-from .core.plant import WinchPlant
-from .core.protocol import decode
-from .core.protocol import encode
-from .core.protocol import LineSplitter
-from .core.protocol import numbers
-from .core.protocol import ProtocolError
-from .core.protocol import Sequence
-from .core.settings import SettingsError
-from .core.settings import WinchLimits
-from .params import collect_parameters
-from .params import node_settings
+from ..core.ms5837 import compensate
+from ..core.ms5837 import crc4
+from ..core.ms5837 import DepthConverter
+from ..core.ms5837 import DepthSettings
+from ..core.node_settings import PlantNodeSettings
+from ..core.plant import PlantSettings
+from ..core.plant import WinchPlant
+from ..core.protocol import decode
+from ..core.protocol import encode
+from ..core.protocol import LineSplitter
+from ..core.protocol import numbers
+from ..core.protocol import ProtocolError
+from ..core.protocol import Sequence
+from ..core.settings import SettingsError
+from ..core.settings import WinchLimits
+from ..io.params import collect_parameters
+from ..io.params import node_settings
 
 BOARD_WATCHDOG = 0.5   # s without a valid host line before the stepper board stops
 STATE_PERIOD = 0.1     # s between unsolicited STATE reports
@@ -264,7 +264,7 @@ class Emulator:
 
 def main(argv=None):
     """Command-line entry point; returns the exit status."""
-    parser = argparse.ArgumentParser(prog='python -m tether_mpc.emulator',
+    parser = argparse.ArgumentParser(prog='python -m tether_mpc.tools.emulator',
                                      description='Emulate the stepper and sensor boards.')
     parser.add_argument('--stepper', required=True, help='link path for the stepper board')
     parser.add_argument('--sensor', required=True, help='link path for the sensor board')
