@@ -109,7 +109,10 @@ def test_a_depth_command_mid_move_turns_smoothly_and_refused_commands_change_not
                             and last(states)['target_depth'] == 0.5, 20.0)
     probe.spin_for(2.0)
     values = np.array([v for _, v in setpoints])
-    speed = np.diff(values) / 0.05
+    # The planner's ticks between two setpoints: a late tick on a loaded machine skips a period
+    # (rclpy does not run missed ones), and its setpoint is then two periods on.
+    ticks = np.maximum(np.round(np.diff([t for t, _ in setpoints]) / 0.05), 1.0)
+    speed = np.diff(values) / (0.05 * ticks)
     # Continuous in depth and in speed: no step beyond what the planning limits allow.
     max_speed = 0.8 * 1500 * 0.5e-3
     max_accel = 0.8 * 6000 * 0.5e-3
