@@ -22,7 +22,7 @@ Usage::
 Runs ``scripts/run_cast.sh`` for each run and mode (real time: about 7 minutes for all) and the
 offline simulator with the same files, and prints a Markdown table of measured-depth MSE, true
 RMSE, pulses and pulse-rate variation side by side (``--runs``: only the runs whose name holds
-one of these words, e.g. ``deep``). Defaults ROS_AUTOMATIC_DISCOVERY_RANGE to
+one of these words, e.g. ``deep``). Sets ROS_AUTOMATIC_DISCOVERY_RANGE to
 LOCALHOST and a ROS_DOMAIN_ID of its own.
 """
 
@@ -34,7 +34,7 @@ import subprocess
 import sys
 import tempfile
 
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # never onto the network
 os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 

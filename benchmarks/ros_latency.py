@@ -27,7 +27,7 @@ message's stamp (set by ``sim_plant`` as it publishes) and the arrival of the ``
 that follows it; the difference is the path pressure -> depth_sensor -> dmc_controller ->
 probe. CPU is each process's user + system time over the measured window, from /proc, and
 their total: the five processes' sum against the one process's.
-Defaults ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID of its own.
+Sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (always) and a ROS_DOMAIN_ID of its own by default.
 """
 
 import argparse
@@ -38,7 +38,7 @@ import sys
 import tempfile
 import time
 
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # never onto the network
 os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
