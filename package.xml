@@ -19,14 +19,22 @@
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- daqp (the QP solver) and rosbags (bag files) have no rosdep keys: pip installs them
-       from requirements/runtime.txt (see the README, "On a real ROS 2 Jazzy install"). -->
+  <exec_depend>python3-scipy</exec_depend>
+  <!-- shore_link and the shore tool need paho-mqtt 2 (its callback API version 2): where the
+       distribution's package is 1.x (Ubuntu 24.04), pip installs the pin of
+       requirements/runtime.txt. -->
+  <exec_depend>python3-paho-mqtt</exec_depend>
+  <!-- daqp (the QP solver), clarabel (the yardstick tool's QP solver) and rosbags (bag files)
+       have no rosdep keys: pip installs them from requirements/runtime.txt (see the README,
+       "On a real ROS 2 Jazzy install"). -->
 
   <test_depend>ament_copyright</test_depend>
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>ament_xmllint</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <!-- The real MQTT broker the shore tests start (docs/ashore.md). -->
+  <test_depend>mosquitto</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -39,6 +39,7 @@ setup(
     entry_points={
         'console_scripts': [
             'sim = tether_mpc.tools.sim:main',
+            'yardstick = tether_mpc.tools.yardstick:main',
             'depth_sensor = tether_mpc.nodes.depth_sensor:main',
             'trajectory_publisher = tether_mpc.nodes.trajectory_publisher:main',
             'dmc_controller = tether_mpc.nodes.dmc_controller:main',
@@ -50,6 +51,8 @@ setup(
             'player = tether_mpc.nodes.player:main',
             'open_loop = tether_mpc.nodes.open_loop:main',
             'buoy = tether_mpc.nodes.buoy:main',
+            'shore_link = tether_mpc.nodes.shore_link:main',
+            'shore = tether_mpc.tools.shore:main',
         ],
     },
 )

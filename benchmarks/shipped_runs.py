@@ -17,6 +17,9 @@
 Both controllers on every shipped run: the comparison table of docs/benchmarks.md, as Markdown.
 
     .venv/bin/python benchmarks/shipped_runs.py
+
+The last table puts each controller's noise-free true MSE beside the physical limit's two
+yardsticks (``tether_mpc.tools.yardstick``: clairvoyant and revealed) and the issue 14 targets.
 """
 
 from pathlib import Path
@@ -24,10 +27,66 @@ import sys
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from tether_mpc.io.params import collect_parameters  # noqa: E402
+from tether_mpc.io.params import config_dir  # noqa: E402
+from tether_mpc.io.params import load_cast  # noqa: E402
+from tether_mpc.tools.compare import compare  # noqa: E402
 from tether_mpc.tools.compare import FIGURES  # noqa: E402
 from tether_mpc.tools.compare import MODES  # noqa: E402
 from tether_mpc.tools.compare import ratios  # noqa: E402
 from tether_mpc.tools.compare import run_shipped  # noqa: E402
+from tether_mpc.tools.compare import SHIPPED_RUNS  # noqa: E402
+from tether_mpc.tools.yardstick import yardsticks  # noqa: E402
+
+# Issue 14's targets, noise-free: with a sudden disturbance, dmc within this multiple of the
+# revealed yardstick; without one, within this much (m^2) of the clairvoyant.
+REVEALED_MULTIPLE = 1.2
+CLAIRVOYANT_MARGIN = 1e-6  # m^2
+
+
+def yardstick_rows():
+    """Yield ``(name, yardsticks, {mode: noise-free true MSE m^2})`` of every shipped run."""
+    folder = config_dir()
+    for name, cast, params, _ in SHIPPED_RUNS:
+        plan = load_cast(folder / cast)
+        parameters = collect_parameters([folder / params])
+        bounds = yardsticks(plan, parameters)
+        parameters.setdefault('sim_plant', {})['noise_std'] = 0.0
+        runs = compare(plan, parameters)
+        yield name, bounds, {mode: runs[mode].summary['true_mse_m2'] for mode in MODES}
+
+
+# A yardstick below this is zero to the solver's accuracy (the motor can follow the cast
+# exactly): a multiple of it says nothing.
+ZERO_MSE = 1e-12  # m^2
+
+
+def _multiple(value, bound):
+    return f'{value / bound:.3g}x' if bound > ZERO_MSE else '- (bound 0)'
+
+
+def print_yardsticks():
+    """Print the noise-free table: each controller against the two yardsticks."""
+    print('Noise-free (sim_plant.noise_std = 0): true MSE, m^2, against the physical limit '
+          '(tools/yardstick.py).')
+    print()
+    print('| run | clairvoyant | revealed | paper | paper / clairvoyant | paper / revealed | '
+          'dmc | dmc / clairvoyant | dmc / revealed | target | met |')
+    print('|---' * 11 + '|')
+    for name, bounds, achieved in yardstick_rows():
+        clairvoyant, late = bounds['clairvoyant_mse_m2'], bounds['revealed_mse_m2']
+        paper, ours = achieved[MODES[0]], achieved[MODES[1]]
+        if bounds['reveal_times_s']:  # a sudden disturbance: the revealed yardstick
+            target = (f'dmc <= {REVEALED_MULTIPLE:g} x revealed (paper '
+                      f'{_multiple(paper, late)})')
+            met = ours <= REVEALED_MULTIPLE * late
+        else:
+            target = f'dmc - clairvoyant <= {CLAIRVOYANT_MARGIN:g} (is {ours - clairvoyant:.3g})'
+            met = ours - clairvoyant <= CLAIRVOYANT_MARGIN
+        print(f'| {name} | {clairvoyant:.4g} | {late:.4g} | {paper:.4g} | '
+              f'{_multiple(paper, clairvoyant)} | {_multiple(paper, late)} | {ours:.4g} | '
+              f'{_multiple(ours, clairvoyant)} | {_multiple(ours, late)} | {target} | '
+              f'{"yes" if met else "no"} |')
 
 
 def main():
@@ -48,6 +107,8 @@ def main():
         table2_text = f'{table2:.4g}' if table2 is not None else '(simulation only)'
         print(f'| {name} | {ratio["true_mse_ratio"]:.3f} | {ratio["pulse_rate_tv_ratio"]:.3f} | '
               f'{runs[MODES[1]].summary["mse_m2"]:.3g} | {table2_text} |')
+    print()
+    print_yardsticks()
 
 
 if __name__ == '__main__':

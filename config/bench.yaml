@@ -12,3 +12,13 @@
   ros__parameters:
     gain: 0.5e-3
     noise_std: 0.005
+'/**/dmc_controller':
+  ros__parameters:
+    # The paper's rule for N is the steps an open-loop descent takes to the bottom: here 10 m at
+    # 1500 Hz (0.75 m/s), 13.3 s. The deep cast's descent binds the limit for seconds, and a
+    # horizon that sees further plans the limited descent better (dmc's noise-free MSE 0.0321
+    # -> 0.0259 m^2; the clairvoyant bound 0.0244). 9.5 s is as far as the setpoint preview
+    # reaches (trajectory_publisher.preview_time 10 s, less its 0.25 s period). Both modes use it.
+    prediction_horizon: 190
+    # Twice the moves over the longer horizon, the first ones as fine as before.
+    control_horizon: 30

@@ -86,6 +86,10 @@
     model_gain: 0.0
     # First-order lag of the prediction model [s] (range 0 .. 10)
     model_lag: 0.0
+    # First-order lag of the payout behind the pulse rate (the payload's inertia and drag, the tether's stretch), added to model_lag in dmc mode; paper mode keeps the published model [s] (range 0 .. 10)
+    model_payout_lag: 0.0
+    # Dead time of the measured depth behind the pulses in the prediction model: the sensor's conversion and read-out (dmc mode; paper mode models none). The moves then aim the true depth, not the late reading, at the setpoint [s] (range 0 .. 1)
+    model_delay: 0.0
     # Weight on the mean squared tracking error over the horizon (dmc mode) [1/m^2] (range 0.1 .. 10)
     error_weight: 1.0
     # Weight on squared changes of commanded speed (move suppression, dmc mode); move_weight / error_weight must lie in 5e-4 .. 0.05 [s^2/m^2] (range 0.0005 .. 0.05)
@@ -93,9 +97,39 @@
     # Expected depth measurement noise (sets the estimator gains, dmc mode) [m] (range 1e-06 .. 0.05)
     noise_std: 0.005
     # How fast unmodelled payload speed may change: currents, gain error (sets the estimator gains, dmc mode) [m/s^2] (range 1e-06 .. 0.5)
-    disturbance_accel: 0.05
+    disturbance_accel: 0.02
     # An innovation larger than this many noise_std is taken whole as a sudden displacement instead of being filtered; 0 turns it off (dmc mode) [noise std] (range 0 .. 100)
     jump_sigmas: 4.0
+    # Learn the depth per pulse online from what the pulses did to the depth (dmc mode); false keeps the model gain fixed
+    gain_estimation: true
+    # Lowest estimate of the depth per pulse, as a fraction of the model gain it starts from (range 0.05 .. 1)
+    gain_min_ratio: 0.25
+    # Highest estimate of the depth per pulse, as a multiple of the model gain it starts from (range 1 .. 20)
+    gain_max_ratio: 4.0
+    # How far the starting model gain may be off, as a fraction of it (the estimate's standard deviation before it has learned anything): larger learns a badly identified gain faster, smaller follows less of the noise of the first readings of a cast (range 0.01 .. 2)
+    gain_prior: 0.25
+    # How fast the true depth per pulse may wander while the winch turns (drum layers, cable angle), as a fraction of it per square root of a second of motion; larger follows faster and forgets sooner [1/sqrt(s)] (range 0.0001 .. 1)
+    gain_drift: 0.02
+    # Below this pulse rate the estimate is frozen: too few pulses to learn from [Hz] (range 1 .. 20000)
+    gain_min_rate: 50.0
+    # How long the measured depth lags the pulses: the sensor's delay plus the payout's lag behind the pulse rate, beyond what the model has (model_lag, model_payout_lag and model_delay are added); the estimate compares each depth with the pulses this long before it [s] (range 0 .. 0.2)
+    gain_delay: 0.0
+    # Compensate the buoy heave measured by buoy/imu (dmc mode): the winch pays out as the buoy rises, reels in as it falls
+    heave_compensation: false
+    # Shortest wave period the heave model follows [s] (range 0.5 .. 30)
+    heave_min_period: 1.8
+    # Longest wave period the heave model follows, about 1.7 x the peak period (longer: taken as IMU drift; longer still lets IMU noise in) [s] (range 2 .. 60)
+    heave_max_period: 12.0
+    # Oscillators of the heave model, spread geometrically over its periods (more: finer, costs n^2 per IMU sample) (range 4 .. 100)
+    heave_oscillators: 60
+    # Expected white noise of the vertical acceleration (sets the filter gains) [m/s^2] (range 0.0001 .. 1)
+    heave_accel_noise: 0.01
+    # IMU time the heave model needs before the compensation uses it [s] (range 0 .. 600)
+    heave_warmup: 20.0
+    # How far ahead the heave prediction is taken whole; it fades to the mean surface over as long again after [s] (range 0 .. 10)
+    heave_prediction_time: 1.0
+    # No buoy/imu for this long turns the compensation off until it returns [s] (range 0.01 .. 60)
+    imu_timeout: 0.5
     # Depth older than this is stale: command zero speed until it returns [s] (range 0.01 .. 60)
     depth_timeout: 0.25
     # A setpoint preview older than this is stale: command zero speed until a new one comes [s] (range 0.01 .. 60)
@@ -136,7 +170,7 @@
 
 '/**/sim_plant':
   ros__parameters:
-    # True cable payout per step pulse [m/pulse] (range 1e-07 .. 0.1)
+    # True cable payout per step pulse (at the start, with drum layers on) [m/pulse] (range 1e-07 .. 0.1)
     gain: 0.0005
     # First-order lag from pulse rate to payout speed [s] (range 0 .. 10)
     lag: 0.0
@@ -154,6 +188,42 @@
     initial_depth: 0.0
     # Seed of the sensor noise (range 0 .. 2.14748e+09)
     seed: 1
+    # Diameter of the bare drum under the cable layers; 0: no layers, the payout per pulse is gain throughout [m] (range 0 .. 10)
+    drum_core_diameter: 0.0
+    # Diameter of the cable wound on the drum (with drum layers on) [m] (range 0.0001 .. 0.1)
+    drum_cable_diameter: 0.004
+    # Width of the drum between its flanges (with drum layers on) [m] (range 0.001 .. 10)
+    drum_width: 0.1
+    # Total cable on the winch: cable out stops there [m] (range 0.01 .. 100000)
+    cable_length: 100000.0
+    # Worm-gear backlash: after the motor reverses, this many pulses turn the worm without moving the drum [pulses] (range 0 .. 100000)
+    backlash_pulses: 0.0
+    # The depth reading is of the true depth this long ago (sensor conversion and read-out) [s] (range 0 .. 1)
+    sensor_delay: 0.0
+    # Readings are multiples of this, after the noise; 0: not quantised [m] (range 0 .. 0.1)
+    sensor_resolution: 0.0
+    # Change of the tether angle with cable out (a current varying with depth); the angle stays within 0 .. 80 deg [deg/m] (range -80 .. 80)
+    cable_angle_deg_per_m: 0.0
+    # Significant wave height Hs of the swell (4 x the heave std); 0: calm water, no heave [m] (range 0 .. 20)
+    wave_height: 0.0
+    # Peak period Tp of the JONSWAP spectrum [s] (range 2 .. 25)
+    wave_period: 6.0
+    # JONSWAP peak-enhancement factor gamma (1: Pierson-Moskowitz) (range 1 .. 7)
+    wave_peak_enhancement: 3.3
+    # Random-phase components of the swell (more: a longer record before it looks periodic) (range 10 .. 2000)
+    wave_components: 200
+    # Seed of the swell (frequencies and phases) (range 0 .. 2.14748e+09)
+    wave_seed: 1
+    # Period of the simulated buoy IMU (buoy/imu); 0: no IMU. Else at least 0.005 s [s] (range 0 .. 1)
+    imu_period: 0.0
+    # White noise on each vertical acceleration sample [m/s^2] (range 0 .. 1)
+    imu_noise_std: 0.005
+    # Accelerometer bias at the start [m/s^2] (range -1 .. 1)
+    imu_bias: 0.02
+    # Random walk of the bias (its slow drift; a MEMS IMU of navigation grade) [m/s^2/sqrt(s)] (range 0 .. 0.01)
+    imu_bias_walk: 1.0e-05
+    # Seed of the IMU noise and bias drift (range 0 .. 2.14748e+09)
+    imu_seed: 2
     # Period of the simulated pressure readings (use the control period) [s] (range 0.001 .. 1)
     sample_period: 0.05
     # The simulated motor driver stops when no pulse rate has come for this long [s] (range 0.01 .. 60)
@@ -198,3 +268,38 @@
     start_delay: 1.0
     # Before start_delay, wait until every played topic has this many subscribers (range 0 .. 100)
     wait_for_subscribers: 0
+
+'/**/shore_link':
+  ros__parameters:
+    # This buoy's name in its MQTT topics tether/<buoy_id>/...; empty: the last part of the node's namespace
+    buoy_id: ''
+    # Broker host name or address (its TLS certificate must name it)
+    mqtt_host: 127.0.0.1
+    # Broker TLS port (range 1 .. 65535)
+    mqtt_port: 8883
+    # CA certificate (PEM) that must have signed the broker's certificate; required (TLS only)
+    mqtt_ca_file: ''
+    # MQTT account; empty: buoy_id
+    mqtt_username: ''
+    # File holding the account's password (keep it mode 0600); required; the password is never logged
+    mqtt_password_file: ''
+    # MQTT keep-alive: a silent link is found dead after about 1.5 times this [s] (range 5 .. 3600)
+    mqtt_keepalive: 30.0
+    # Wait before the first reconnect attempt; doubles after each failure [s] (range 0.1 .. 60)
+    reconnect_min: 1.0
+    # Longest wait between reconnect attempts [s] (range 0.1 .. 3600)
+    reconnect_max: 30.0
+    # Period of the telemetry summary (about 170 bytes each: 5 s is about 3 MB a day) [s] (range 0.1 .. 3600)
+    telemetry_period: 5.0
+    # A command whose timestamp is further than this from the buoy's UTC clock is refused as stale [s] (range 1 .. 3600)
+    command_window: 30.0
+    # Largest command payload taken (a cast plan inline) [bytes] (range 1024 .. 65536)
+    command_max_bytes: 16384
+    # How long a command waits for its node's answer on command_result before the reply says none came [s] (range 0.5 .. 120)
+    reply_timeout: 10.0
+    # SQLite file of the store-and-forward outbox; empty: $ROS_HOME/tether_mpc/shore_<buoy_id>.sqlite3 ($ROS_HOME defaults to ~/.ros)
+    outbox_path: ''
+    # Most messages kept while the broker cannot be reached; past it the oldest are dropped, and counted [messages] (range 10 .. 1e+07)
+    outbox_capacity: 100000
+    # Fraction of the motor speed and acceleration a planned move may use; the rest is left to the controller for disturbances (range 0.05 .. 0.9)
+    speed_fraction: 0.8

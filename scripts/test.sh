@@ -25,5 +25,7 @@ case "${1:-}" in
     -h|--help) usage 0 ;;
 esac
 ensure_venv test.txt
+# The shore tests start a real Mosquitto broker (docs/ashore.md): root installs it once.
+ensure_mosquitto 'the shore tests' || exit 1
 cd "$TETHER_ROOT"
 exec "$TETHER_VENV/bin/python" -m pytest test "${selection[@]}" "$@"

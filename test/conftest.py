@@ -51,7 +51,14 @@ def stacks():
 
 @pytest.fixture(params=[False, True], ids=['processes', 'one_process'])
 def one_process(request):
-    """Run the test twice: the five nodes as separate processes, then in one buoy process."""
+    """
+    Run the test twice: the five nodes as separate processes, then in one buoy process.
+
+    Every test that starts the five nodes takes it, but for those that kill or time one node
+    alone (one process has no such node to kill) and, to keep the suite within its time, the
+    pause-and-release, release-from-rest and two-buoy tests, whose paths in one process the
+    operator-stop, use_sim_time (a namespace) and tank-cast tests already run.
+    """
     return request.param
 
 

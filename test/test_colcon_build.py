@@ -17,6 +17,7 @@
 
 import os
 from pathlib import Path
+import re
 import shutil
 import subprocess
 import sys
@@ -41,9 +42,10 @@ def test_colcon_build_installs_executables_and_the_ament_index_marker(tmp_path):
         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stdout + result.stderr
     install = tmp_path / 'install' / 'tether_mpc'
-    for name in ('sim', 'depth_sensor', 'trajectory_publisher', 'dmc_controller', 'stepper_pfm',
-                 'sim_plant', 'cast_monitor', 'winch_command', 'recorder', 'player',
-                 'open_loop'):
+    # Every console script setup.py declares (`name = module:function`).
+    scripts = re.findall(r"'(\w+) = tether_mpc\.[\w.]+:\w+'", (ROOT / 'setup.py').read_text())
+    assert {'sim', 'buoy', 'stepper_pfm', 'shore_link', 'yardstick'} <= set(scripts)
+    for name in scripts:
         installed = install / 'lib' / 'tether_mpc' / name
         assert installed.is_file() and os.access(installed, os.X_OK), name
     executable = install / 'lib' / 'tether_mpc' / 'sim'

@@ -276,10 +276,11 @@ def test_start_buoy_in_ros2_run_mode_stops_every_node_it_started(tmp_path):
         subprocess.run(['pkill', '-KILL', '-f', str(out / 'params.yaml')])
 
 
-def test_a_node_killed_mid_cast_fails_the_run_naming_it(tmp_path):
+def test_a_node_killed_mid_cast_fails_the_run_naming_it(stacks, tmp_path):
     out = tmp_path / 'run'
     script = start_cast_script(out, '--cast', str(CONFIG / 'casts' / 'shallow.yaml'),
                                '--params', str(CONFIG / 'bench.yaml'), '--start-delay', '1.0')
+    stacks.append(script)  # killed if the test fails: its nodes go with it
     assert script.poll() is None
     pid = int(re.search(r'started stepper_pfm \(pid (\d+)\)',
                         _read_until(script, 'started cast_monitor')).group(1))
@@ -301,16 +302,19 @@ def _read_until(script, marker):
     return text
 
 
-def test_nodes_do_not_outlive_a_killed_script(tmp_path):
+def test_nodes_do_not_outlive_a_killed_script(stacks, tmp_path, one_process):
     out = tmp_path / 'run'
     script = start_cast_script(out, '--cast', str(CONFIG / 'casts' / 'shallow.yaml'),
-                               '--params', str(CONFIG / 'bench.yaml'), '--start-delay', '1.0')
+                               '--params', str(CONFIG / 'bench.yaml'), '--start-delay', '1.0',
+                               *(['--one-process'] if one_process else []))
+    stacks.append(script)
     assert script.poll() is None and processes_of(out)
     script.kill()
     script.wait(timeout=10)
     assert _wait_for_exit(processes_of(out), 10.0) == [], 'nodes ran on with nobody watching'
-    assert 'motor stopped' in (out / 'logs' / 'stepper_pfm.log').read_text()
-    assert 'is gone: stopping' in (out / 'logs' / 'stepper_pfm.log').read_text()
+    log = (out / 'logs' / ('buoy.log' if one_process else 'stepper_pfm.log')).read_text()
+    assert 'motor stopped' in log
+    assert 'is gone: stopping' in log
 
 
 def test_a_second_node_of_the_same_name_refuses_to_start(start_stack, tmp_path):
@@ -326,9 +330,10 @@ def test_a_second_node_of_the_same_name_refuses_to_start(start_stack, tmp_path):
     assert stack.processes['stepper_pfm'].poll() is None  # the first one goes on
 
 
-def test_the_bag_has_every_topic_of_the_node_graph(start_stack, tmp_path):
+def test_the_bag_has_every_topic_of_the_node_graph(start_stack, tmp_path, one_process):
     stack, probe = start_stack('/graph', nodes=NODES + ('recorder',),
-                               sets=[f'recorder.output={tmp_path / "bag"}'])
+                               sets=[f'recorder.output={tmp_path / "bag"}'],
+                               one_process=one_process)
     infrastructure = {'/rosout', '/parameter_events'}
 
     def endpoints(name, kind):

@@ -67,9 +67,19 @@ def answers_to(results, command):
     return [answer for _, answer in results if answer['command'] == command]
 
 
+def warm_up(probe, depth, command, results, target):
+    """Publish a depth and a command until the planner has taken one (the graph is up)."""
+    def taken():
+        depth.publish(Float64(data=0.0))
+        command.publish(Float64(data=target))
+        probe.spin_for(0.1)
+        return any(a['accepted'] for a in answers_to(results, 'depth_command'))
+    assert probe.spin_until(taken, 10.0)
+
+
 def test_each_command_is_confirmed_or_refused_with_the_reason_and_a_tare_at_depth_is_refused(
-        stacks, start_stack, tmp_path):
-    stack, probe = start_stack('/send_test', params=[BENCH])
+        stacks, start_stack, tmp_path, one_process):
+    stack, probe = start_stack('/send_test', params=[BENCH], one_process=one_process)
     true_depth = probe.record(Float64, 'sim/true_depth', SENSOR_QOS)
     assert probe.spin_until(lambda: true_depth, 10.0)
 
@@ -136,8 +146,9 @@ def test_ten_tares_in_a_row_are_each_taken_and_confirmed(start_stack, tmp_path):
     assert stack.log('depth_sensor').count('tared: surface pressure') == 10
 
 
-def test_wait_ends_with_exit_1_when_the_stack_goes_away(stacks, start_stack, tmp_path):
-    stack, probe = start_stack('/gone_test', params=[BENCH])
+def test_wait_ends_with_exit_1_when_the_stack_goes_away(stacks, start_stack, tmp_path,
+                                                        one_process):
+    stack, probe = start_stack('/gone_test', params=[BENCH], one_process=one_process)
     states = probe.record(String, 'cast_state', LATCHED_QOS, lambda m: json.loads(m.data))
     true_depth = probe.record(Float64, 'sim/true_depth', SENSOR_QOS)
     assert probe.spin_until(lambda: true_depth, 10.0)
@@ -161,13 +172,7 @@ def test_a_flood_of_depth_commands_is_answered_in_full_and_the_newest_runs(start
     command = probe.publisher(Float64, 'depth_command', COMMAND_QUEUE_QOS)
     assert probe.wait_for_subscriber(command)
 
-    def warm_up():
-        depth.publish(Float64(data=0.0))
-        command.publish(Float64(data=0.5))
-        probe.spin_for(0.1)
-        return any(a['accepted'] for a in answers_to(results, 'depth_command'))
-
-    assert probe.spin_until(warm_up, 10.0)
+    warm_up(probe, depth, command, results, 0.5)
     before = len(answers_to(results, 'depth_command'))
     targets = [1.0 + (i % 400) * 0.01 for i in range(10000)]
     for start_index in range(0, len(targets), 10):  # 1000 a second
@@ -226,13 +231,7 @@ def test_hostile_commands_and_readings_are_refused_and_the_nodes_stay_up(start_s
         assert probe.spin_until(lambda: len(setpoints) > flowing + 5, 5.0), message
         return answers_to(results, what)[-1]
 
-    def warm_up():
-        depth.publish(Float64(data=0.0))
-        command.publish(Float64(data=0.0))
-        probe.spin_for(0.1)
-        return any(a['accepted'] for a in answers_to(results, 'depth_command'))
-
-    assert probe.spin_until(warm_up, 10.0)
+    warm_up(probe, depth, command, results, 0.0)
     # The issue's crashes and hangs: a denormal move, then a move back; a 1e-300 s move.
     answered(command, Float64(data=1e-320), 'depth_command')
     answered(command, Float64(data=0.0), 'depth_command')

@@ -127,8 +127,9 @@ def _qos(topic):
 
 
 @pytest.fixture
-def fuzzed(tmp_path):
-    stack = Stack(tmp_path / 'fuzz', NAMESPACE, sets=['sim_plant.noise_std=0.0'])
+def fuzzed(tmp_path, one_process):
+    stack = Stack(tmp_path / 'fuzz', NAMESPACE, sets=['sim_plant.noise_std=0.0'],
+                  one_process=one_process)
     probe = Probe(NAMESPACE, name='fuzzer')
     yield stack, probe
     probe.close()

@@ -71,6 +71,9 @@ def test_tank_cast_on_the_running_stack_is_tracked_and_agrees_with_offline(
     assert online['rmse_m'] < offline['rmse_m'] + 0.002
     assert online['samples'] == pytest.approx(offline['samples'], abs=2)
     assert online['pulses'] == pytest.approx(offline['pulses'], rel=0.05)
+    # The motor worked as hard: a feed-forward that took late readings for a period's worth
+    # of setpoint doubled the pulse-rate variation online (14707 Hz against 7837 offline).
+    assert online['pulse_rate_tv_hz'] == pytest.approx(offline['pulse_rate_tv_hz'], rel=0.3)
     assert online['controller'] == 'dmc' and online['qp_fallbacks'] == 0
     # The run was recorded; the report rebuilt from the bag scores it the same.
     from tether_mpc.tools.report import main as report
@@ -142,18 +145,27 @@ def test_two_buoys_in_two_namespaces_run_casts_at_once_without_cross_talk(tmp_pa
     for name, segment in casts.items():
         plan = tmp_path / f'{name}.yaml'
         plan.write_text(json.dumps({'start_depth': 0.0, 'segments': [
-            {'depth': segment['depth'], 'hold_time': 2.0}, {'depth': 0.0}]}))
+            {'depth': segment['depth'], 'move_time': 3.0, 'hold_time': 2.0},
+            {'depth': 0.0, 'move_time': 3.0}]}))
         runs[name] = subprocess.Popen(
             ['bash', str(ROOT / 'scripts' / 'run_cast.sh'), '--quiet', '--cast', str(plan),
              '--namespace', name, '--out', str(tmp_path / name), '--start-delay', '1.5'],
             env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        outputs = {name: process.communicate(timeout=90)[0] for name, process in runs.items()}
+    finally:  # a buoy left running would hold its node names for the next test
+        for process in runs.values():
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+                process.wait(timeout=30)
     for name, process in runs.items():
-        output, _ = process.communicate(timeout=90)
-        assert process.returncode == 0, output
+        assert process.returncode == 0, outputs[name]
         summary = json.loads((tmp_path / name / 'summary.json').read_text())
         assert summary['namespace'] == f'/{name}'
-        offline = simulate(load_cast(tmp_path / f'{name}.yaml')).summary
-        assert summary['mse_m2'] == pytest.approx(offline['mse_m2'], rel=0.3)
+        # Online agrees with offline within what the sensor noise alone spreads offline runs by.
+        offline = [simulate(load_cast(tmp_path / f'{name}.yaml'), seed=seed).summary['mse_m2']
+                   for seed in range(1, 7)]
+        assert 0.7 * min(offline) <= summary['mse_m2'] <= 1.3 * max(offline), (summary, offline)
         samples = np.genfromtxt(tmp_path / name / 'samples.csv', delimiter=',', names=True)
         # Each buoy went to its own depth, and only there.
         assert samples['true_depth_m'].max() == pytest.approx(casts[name]['depth'], abs=0.05)
@@ -300,10 +312,11 @@ def test_depth_sensor_publishes_only_plausible_readings_and_tares_on_request(sta
 
 
 def test_ctrl_c_during_a_cast_stops_the_motor_first_and_leaves_no_process(
-        tmp_path, one_process):
+        stacks, tmp_path, one_process):
     out = tmp_path / 'run'
     script = start_cast_script(out, '--cast', str(CONFIG / 'casts' / 'deep.yaml'),
                                '--start-delay', '0.5', *(['--one-process'] if one_process else []))
+    stacks.append(script)  # killed if the test fails: its nodes go with it
     time.sleep(1.0)  # mid-descent
     script.send_signal(signal.SIGINT)
     output, _ = script.communicate(timeout=30)
@@ -328,30 +341,36 @@ def test_an_open_loop_run_identifies_the_simulated_winch(tmp_path):
     assert float(values['    noise_std']) == pytest.approx(0.005, rel=0.3)
 
 
-def test_a_cast_through_the_emulated_boards_tracks_as_with_sim_plant(tmp_path):
+def test_a_cast_through_the_emulated_boards_tracks_as_with_sim_plant(tmp_path, one_process):
     """stepper_pfm and depth_sensor on their serial path (raw D1/D2 + PROM), boards emulated."""
     out = tmp_path / 'run'
-    result = run_cast_script('--emulate', '--cast', str(CONFIG / 'casts' / 'tank.yaml'),
+    # The tank profile, shortened to 12 s: down, a hold, back up.
+    plan = tmp_path / 'cast.yaml'
+    plan.write_text('{start_depth: 0.0, segments: [{depth: 0.5, move_time: 6.0, hold_time: 2.0}, '
+                    '{depth: 0.0, move_time: 4.0}]}')
+    result = run_cast_script('--emulate', '--cast', str(plan),
                              '--params', str(CONFIG / 'tank.yaml'), '--set',
                              'depth_sensor.sensor_output=raw', '--out', str(out),
-                             '--start-delay', '1.0')
+                             '--start-delay', '1.0', *(['--one-process'] if one_process else []))
     assert result.returncode == 0, result.stdout + result.stderr
     online = json.loads((out / 'summary.json').read_text())
-    offline = simulate(load_cast(CONFIG / 'casts' / 'tank.yaml'),
-                       collect_parameters([CONFIG / 'tank.yaml'])).summary
+    offline = simulate(load_cast(plan), collect_parameters([CONFIG / 'tank.yaml'])).summary
     assert online['mse_m2'] == pytest.approx(offline['mse_m2'], rel=0.25)
     assert online['samples'] == pytest.approx(offline['samples'], abs=3)
-    logs = {name: (out / 'logs' / f'{name}.log').read_text()
+    # One process logs every node's lines, each under its node's name, into buoy.log.
+    logs = {name: (out / 'logs' / f'{"buoy" if one_process else name}.log').read_text()
             for name in ('stepper_pfm', 'depth_sensor')}
     assert 'stepper board connected' in logs['stepper_pfm']
     assert 'sensor board connected' in logs['depth_sensor'] and '(raw readings)' in \
         logs['depth_sensor']
-    assert 'WARN' not in logs['depth_sensor']
+    assert not [line for line in logs['depth_sensor'].splitlines()
+                if 'WARN' in line and '[depth_sensor]' in line]
 
 
-def test_the_operator_stop_overrides_the_controller_until_released(start_stack, tmp_path):
+def test_the_operator_stop_overrides_the_controller_until_released(
+        start_stack, tmp_path, one_process):
     from std_msgs.msg import Bool
-    stack, probe = start_stack('/stop_test')
+    stack, probe = start_stack('/stop_test', one_process=one_process)
     rates = probe.record(Float64, 'winch/pulse_rate', SENSOR_QOS)
     safety = probe.record(String, 'winch/safety', LATCHED_QOS, lambda m: json.loads(m.data))
     command = probe.publisher(Float64, 'depth_command', COMMAND_QOS)
@@ -375,7 +394,7 @@ def test_the_operator_stop_overrides_the_controller_until_released(start_stack, 
     assert 'operator stop: motor stopped' in stack.log('stepper_pfm')
 
 
-def test_a_board_unplugged_mid_cast_and_a_payload_held_fast_are_caught(tmp_path):
+def test_a_board_unplugged_mid_cast_and_a_payload_held_fast_are_caught(stacks, tmp_path):
     """Through the emulated boards: the port goes and returns; then the payload sticks."""
     out = tmp_path / 'run'
     plan = tmp_path / 'cast.yaml'
@@ -383,6 +402,7 @@ def test_a_board_unplugged_mid_cast_and_a_payload_held_fast_are_caught(tmp_path)
                     'hold_time: 4.0}]}')
     script = start_cast_script(out, '--emulate', '--cast', str(plan), '--params',
                                str(CONFIG / 'bench.yaml'), '--start-delay', '0.5')
+    stacks.append(script)
     emulator = subprocess.run(['pgrep', '-f', f'tether_mpc.tools.emulator.*{out}'],
                               capture_output=True, text=True).stdout.split()
     assert len(emulator) == 1

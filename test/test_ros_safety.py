@@ -252,8 +252,9 @@ def test_a_release_resumes_from_rest_without_a_lurch_and_says_what_it_released(
     assert 'winch/stop false: released: operator stop' in stack.log('stepper_pfm')
 
 
-def test_a_second_publisher_of_what_the_winch_obeys_holds_it_and_is_named(start_stack, tmp_path):
-    stack, probe = start_stack('/intruder_test')
+def test_a_second_publisher_of_what_the_winch_obeys_holds_it_and_is_named(start_stack, tmp_path,
+                                                                          one_process):
+    stack, probe = start_stack('/intruder_test', one_process=one_process)
     true_depth = probe.record(Float64, 'sim/true_depth', SENSOR_QOS)
     rates = probe.record(Float64, 'winch/pulse_rate', SENSOR_QOS)
     safety = probe.record(String, 'winch/safety', LATCHED_QOS, _json)

@@ -16,6 +16,7 @@
 """The offline simulator: the shipped runs' acceptance figures and the command line (no ROS)."""
 
 import json
+from pathlib import Path
 import subprocess
 import sys
 
@@ -23,6 +24,7 @@ import pytest
 
 from tether_mpc.core.dmc import DMC
 from tether_mpc.core.dmc import PAPER
+from tether_mpc.tools.compare import compare
 from tether_mpc.tools.compare import ratios
 from tether_mpc.tools.compare import run_shipped
 from tether_mpc.tools.sim import main
@@ -34,6 +36,11 @@ SHIPPED = {name: (table2, runs) for name, table2, runs in run_shipped()}
 # with four full-speed corrections to make, are out of physical reach. The figures reached
 # are pinned so that a regression fails.
 AT_PHYSICAL_BOUND = {'tank test 3, displacements'}
+# Runs that reach half the paper's MSE but where a tenth of its pulse-rate variation is out of
+# physical reach: the paper saturates on them, so its variation is low, and merely following
+# the setpoint within the limit needs more (test_the_pulse_rate_target_is_out_of_reach_...).
+# The pulse-rate variation reached (0.177 of the paper's) is pinned with some room.
+TV_OUT_OF_REACH = {'calibrated tank test 2': 0.2}
 
 
 @pytest.mark.parametrize('name', sorted(SHIPPED))
@@ -43,6 +50,9 @@ def test_dmc_beats_the_paper_on_every_shipped_run(name):
     if name in AT_PHYSICAL_BOUND:
         assert ratio['true_mse_ratio'] < 0.75
         assert ratio['pulse_rate_tv_ratio'] < 0.15
+    elif name in TV_OUT_OF_REACH:
+        assert ratio['true_mse_ratio'] <= 0.5
+        assert ratio['pulse_rate_tv_ratio'] < TV_OUT_OF_REACH[name]
     else:
         assert ratio['true_mse_ratio'] <= 0.5
         assert ratio['pulse_rate_tv_ratio'] <= 0.1
@@ -164,3 +174,161 @@ def test_compare_and_plotting_refuse_what_they_cannot_read_or_write(tmp_path, ca
     assert plotting_main([str(tmp_path)]) == 2  # not a run folder
     error = capsys.readouterr().err
     assert error.startswith('error: cannot read parameter file') and error.count('\n') == 1
+
+
+# The controller's model gain off by x0.5 and x2 (what identify measured, and where dmc mode's
+# online estimate starts): dmc mode learns the plant and still meets the targets, paper mode
+# (which does not learn) on the same plant and seed. The problem measured before the estimate:
+# dmc 8.1x (x0.5) and 1.4x (x2) the paper's true MSE on this run.
+@pytest.mark.parametrize('factor', [0.5, 2.0])
+def test_dmc_meets_the_targets_with_the_model_gain_off(factor):
+    from tether_mpc.io.params import collect_parameters
+    from tether_mpc.io.params import config_dir
+    from tether_mpc.io.params import load_cast
+    folder = config_dir()
+    parameters = collect_parameters([folder / 'tank.yaml'], [
+        'sim_plant.noise_std=0.002', f'dmc_controller.model_gain={1e-4 * factor}'])
+    runs = compare(load_cast(folder / 'casts/tank.yaml'), parameters, seed=7)
+    ratio = ratios(runs)
+    assert ratio['true_mse_ratio'] <= 0.5
+    assert ratio['pulse_rate_tv_ratio'] <= 0.1
+    assert runs[DMC].summary['final_model_gain'] == pytest.approx(1e-4, rel=0.02)
+    assert runs[PAPER].summary['final_model_gain'] == 1e-4 * factor
+
+
+def _setpoint_rates(run, plant_settings, depth_per_pulse, max_pulse_rate):
+    """Return the pulse rates (Hz) that pay out the cable the setpoint needs, within the limit."""
+    import numpy as np
+    from tether_mpc.core.plant import initial_cable_out
+    cable = np.array([initial_cable_out(plant_settings.replaced(initial_depth=float(depth)))
+                      for depth in run.setpoint])
+    rates = np.diff(cable) / (depth_per_pulse * np.diff(run.time))
+    return np.clip(rates, -max_pulse_rate, max_pulse_rate)
+
+
+@pytest.mark.parametrize('name', sorted(TV_OUT_OF_REACH))
+def test_the_pulse_rate_target_is_out_of_reach_where_it_is_excused(name):
+    # The winch's own cast, open loop: the pulse rate that pays out exactly the cable the
+    # setpoint needs at the plant's tether angle, clipped to the limit (on test 2's 62 deg
+    # cable the descent and both rises ask for more than 1500 Hz). Any controller that follows
+    # the setpoint varies its pulse rate at least that much; it is more than a tenth of the
+    # paper's, so the target is out of reach, and dmc comes within 1.2x of it.
+    import numpy as np
+    from tether_mpc.core.plant import PlantSettings
+    from tether_mpc.io.params import collect_parameters
+    from tether_mpc.io.params import config_dir
+    from tether_mpc.io.params import node_settings
+    from tether_mpc.tools.compare import SHIPPED_RUNS
+    _, runs = SHIPPED[name]
+    params = next(run[2] for run in SHIPPED_RUNS if run[0] == name)
+    plant = node_settings(collect_parameters([config_dir() / params]), 'sim_plant')
+    settings = plant[PlantSettings]
+    rates = _setpoint_rates(runs[DMC], settings, settings.gain, runs[DMC].max_pulse_rate)
+    floor = float(np.sum(np.abs(np.diff(rates, prepend=0.0))))
+    paper = runs[PAPER].summary['pulse_rate_tv_hz']
+    assert floor > 0.1 * paper
+    assert runs[DMC].summary['pulse_rate_tv_hz'] < 1.2 * floor
+
+
+# Noise-free, against the physical limit (tools/yardstick.py), as benchmarks/shipped_runs.py
+# prints it: (yardstick, the multiple of it, plus the margin in m^2, dmc must stay within).
+# Calibrated test 1 meets issue 14's target (within 1e-6 m^2 of the clairvoyant). The others
+# are pinned where they are, with why the target is out of reach:
+# - bench deep: 1.06x the clairvoyant (before: 1.32x); a receding horizon of 9.5 s (as far as
+#   the setpoint preview reaches) does not plan the 16 s limited descent as one QP over the
+#   whole run does.
+# - calibrated test 2: the clairvoyant knows the cross-current's tether angle from the start;
+#   dmc learns it from the first pulses (with the gain given, 1.10x the clairvoyant).
+# - calibrated test 3: the move suppression that keeps the pulse-rate variation within a tenth
+#   of the paper's costs it (move_weight 0.005: 1.00x the revealed yardstick, but 0.135 of
+#   the paper's variation); the revealed plan itself varies the rate 0.32x as much as paper.
+NOISE_FREE_LIMITS = {
+    'calibrated tank test 1': ('clairvoyant', 1.0, 1e-6),
+    'bench deep (Fig. 12)': ('clairvoyant', 1.07, 0.0),
+    'calibrated tank test 2': ('clairvoyant', 2.6, 0.0),
+    'calibrated tank test 3': ('revealed', 1.4, 0.0),
+}
+
+
+@pytest.mark.parametrize('name', sorted(NOISE_FREE_LIMITS))
+def test_dmc_comes_close_to_the_physical_limit_noise_free(name):
+    from tether_mpc.io.params import collect_parameters
+    from tether_mpc.io.params import config_dir
+    from tether_mpc.io.params import load_cast
+    from tether_mpc.tools.compare import SHIPPED_RUNS
+    from tether_mpc.tools.yardstick import yardsticks
+    _, cast, params, _ = next(run for run in SHIPPED_RUNS if run[0] == name)
+    folder = config_dir()
+    plan, parameters = load_cast(folder / cast), collect_parameters([folder / params])
+    kind, multiple, margin = NOISE_FREE_LIMITS[name]
+    bound = yardsticks(plan, parameters)[f'{kind}_mse_m2']
+    parameters.setdefault('sim_plant', {})['noise_std'] = 0.0
+    ours = simulate(plan, parameters, controller=DMC).summary['true_mse_m2']
+    assert ours <= multiple * bound + margin
+
+
+# The sea casts (issue 15): the shallow cast on the bench winch in a swell.
+SEA_CONFIG = Path(__file__).resolve().parents[1] / 'config'
+
+
+def sea_run(sea, controller=None, sets=(), **options):
+    from tether_mpc.io.params import collect_parameters
+    from tether_mpc.io.params import load_cast
+    return simulate(load_cast(SEA_CONFIG / 'casts' / 'shallow.yaml'),
+                    collect_parameters([SEA_CONFIG / 'bench.yaml', SEA_CONFIG / f'sea_{sea}.yaml'],
+                                       list(sets)),
+                    controller, **options)
+
+
+@pytest.mark.parametrize('sea, target', [('moderate', 0.1), ('rough', 0.2)])
+def test_heave_compensation_holds_the_payload_still_in_a_swell(sea, target):
+    paper = sea_run(sea, PAPER)
+    compensated = sea_run(sea)
+    no_imu = sea_run(sea, sets=['sim_plant.imu_period=0.0'])
+    assert compensated.summary['heave_compensation'] is True
+    assert not paper.summary['heave_compensation'] and not no_imu.summary['heave_compensation']
+    # The holds, against the true depth below the mean surface, in one run: issue 15's ratio.
+    assert compensated.summary['hold_rmse_m'] <= target * paper.summary['hold_rmse_m']
+    assert compensated.summary['hold_heave_reduction'] >= 0.9
+    # Pressure alone sees only part of the heave: it takes out a little of it (reported).
+    assert 0.0 < no_imu.summary['hold_heave_reduction'] < 0.5
+    heave = compensated.summary['hold_heave_rms_m']
+    assert heave == paper.summary['hold_heave_rms_m'] > 0.1
+    limit = compensated.max_pulse_rate
+    for run in (paper, compensated, no_imu):
+        assert run.summary['max_abs_pulse_rate_hz'] <= limit
+        # No stall or slack tripped by the heave (a surface-margin hold at the start may come).
+        assert not [reason for _, reason in run.safety_holds if 'stall' in reason]
+    assert compensated.summary['heave_estimate_rmse_m'] < 0.12 * heave
+
+
+def test_calm_water_with_the_compensation_on_is_the_bench_run_exactly():
+    from tether_mpc.io.params import collect_parameters
+    from tether_mpc.io.params import load_cast
+    calm = sea_run('calm').summary
+    bench = simulate(load_cast(SEA_CONFIG / 'casts' / 'shallow.yaml'),
+                     collect_parameters([SEA_CONFIG / 'bench.yaml'])).summary
+    assert calm == bench
+    assert 'hold_heave_rms_m' not in bench
+
+
+@pytest.mark.parametrize('controller', [PAPER, DMC])
+def test_a_payload_held_fast_in_a_swell_is_still_caught_by_the_stall_detector(controller):
+    # Caught on the way down to 5 m and in the 3 m hold; the compensator does not hide it.
+    for held in ((4.0, 60.0), (30.0, 60.0)):
+        run = sea_run('moderate', controller, held=held)
+        stalls = [when for when, reason in run.safety_holds if 'stall' in reason]
+        assert stalls and held[0] < stalls[0] < held[0] + 12.0
+
+
+def test_dmc_tracks_a_short_depth_command_at_the_physical_limit_noise_free():
+    # A 0.3 m depth command, its move timed from the motor limits: the preview's rate changes
+    # every period, which blocked moves alone cannot represent. dmc optimises deviations from
+    # the preview's own rate schedule and meets the clairvoyant (before: 1.0e-4 m^2 over it).
+    from tether_mpc.io.params import collect_parameters
+    from tether_mpc.tools.yardstick import yardsticks
+    plan = {'start_depth': 0.0, 'segments': [{'depth': 0.3, 'hold_time': 2.0}, {'depth': 0.0}]}
+    parameters = collect_parameters([], ['sim_plant.noise_std=0'])
+    bound = yardsticks(plan, parameters)['clairvoyant_mse_m2']
+    ours = simulate(plan, parameters, controller=DMC).summary['true_mse_m2']
+    assert ours <= bound + 1e-9

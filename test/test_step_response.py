@@ -37,6 +37,23 @@ def test_lagged_integrator_matches_the_continuous_response():
     assert model.coefficients == pytest.approx(gain * (t - lag * (1 - np.exp(-t / lag))))
 
 
+def test_a_delayed_integrator_is_the_undelayed_one_shifted_by_the_delay():
+    gain, lag, period, delay = 1e-4, 0.2, 0.05, 0.06
+    model = StepResponse.from_transfer_function(gain, period, 40, lag, delay)
+    t = np.maximum(period * np.arange(1, 41) - delay, 0.0)
+    assert model.coefficients == pytest.approx(gain * (t - lag * (1 - np.exp(-t / lag))))
+    assert model.coefficients[0] == 0.0  # nothing shows in the first period
+    # A delay of whole periods shifts the samples by as many.
+    shifted = StepResponse.from_transfer_function(gain, period, 40, lag, 2 * period)
+    plain = StepResponse.from_transfer_function(gain, period, 40, lag)
+    assert shifted.coefficients[2:] == pytest.approx(plain.coefficients[:-2])
+    # Past the delay and the lag the ramp has the undelayed slope: the depth per pulse.
+    assert np.diff(model.coefficients)[-1] == pytest.approx(gain * period, rel=1e-3)
+    for bad in (-0.01, float('nan')):
+        with pytest.raises(ValueError, match='delay must be a non-negative'):
+            StepResponse.from_transfer_function(gain, period, 40, lag, bad)
+
+
 def test_integrating_response_continues_the_ramp_past_n():
     model = StepResponse.from_transfer_function(1e-4, 0.05, 10)
     extended = model.extended(30)

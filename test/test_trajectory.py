@@ -246,3 +246,24 @@ def test_turning_round_past_the_depth_range_is_refused():
         Trajectory(move_plan(9.9, 5.0, start_speed=0.5), limits, TrajectorySettings())
     with pytest.raises(CastPlanError, match='start_speed'):
         Trajectory(move_plan(1.0, 2.0, start_speed=5.0), limits, TrajectorySettings())
+
+
+def test_the_remaining_plan_continues_from_the_current_segment():
+    plan = {'start_depth': 0.0, 'segments': [
+        {'depth': 2.0, 'move_time': 10.0, 'hold_time': 5.0},
+        {'depth': 1.0, 'move_time': 6.0, 'hold_time': 4.0}, {'depth': 0.0, 'move_time': 8.0}]}
+    trajectory = Trajectory(plan, LIMITS)
+    # Mid-move: the move is re-timed from the limits (no move_time), its hold kept whole.
+    assert trajectory.remaining_plan(4.0) == {'segments': [
+        {'depth': 2.0, 'hold_time': 5.0},
+        {'depth': 1.0, 'move_time': 6.0, 'hold_time': 4.0},
+        {'depth': 0.0, 'move_time': 8.0, 'hold_time': 0.0}]}
+    # In the first hold, 2 s of it gone: 3 s are left.
+    rest = trajectory.remaining_plan(12.0)
+    assert rest['segments'][0] == {'depth': 2.0, 'hold_time': pytest.approx(3.0)}
+    assert len(rest['segments']) == 3
+    # Done: hold the last depth, no time left.
+    assert trajectory.remaining_plan(100.0) == {'segments': [{'depth': 0.0, 'hold_time': 0.0}]}
+    # What is left runs as a plan of its own from where the payload is.
+    resumed = Trajectory(dict(rest, start_depth=1.9), LIMITS)
+    assert resumed.final_depth == 0.0

@@ -3,7 +3,8 @@
 # repository root), ROS_AUTOMATIC_DISCOVERY_RANGE (default LOCALHOST) and ROS_DOMAIN_ID
 # (default one of 100..199 picked from the script's pid), both exported. Sets TETHER_ROOT (the
 # repository) and TETHER_VENV; tether_select_executables sets TETHER_MODE, TETHER_LIB and
-# TETHER_PY, tether_argv sets TETHER_ARGV. Functions return non-zero on failure; none exits.
+# TETHER_PY, tether_argv sets TETHER_ARGV; ensure_mosquitto installs the broker. Functions
+# return non-zero on failure; none exits.
 # shellcheck shell=bash
 
 TETHER_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
@@ -65,6 +66,22 @@ ensure_venv() {
 # `ros2 run` could neither stop its nodes nor tell whether they stopped.
 # Sets TETHER_MODE (ros2 or venv), TETHER_LIB (the folder of the executables) and TETHER_PY
 # (a python that imports the package).
+# ensure_mosquitto WHY: make sure the Mosquitto broker (the Debian package) is installed: as
+# root, install it; otherwise say what to run once, naming WHY it is needed, and return 1.
+ensure_mosquitto() {
+    if command -v mosquitto >/dev/null 2>&1 || [ -x /usr/sbin/mosquitto ]; then
+        return 0
+    fi
+    if [ "$(id -u)" != 0 ]; then
+        echo "error: $1 needs mosquitto; run once as root:" \
+            "apt-get update && apt-get install -y mosquitto" >&2
+        return 1
+    fi
+    echo "Installing mosquitto ($1 needs it) ..." >&2
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mosquitto \
+        >/dev/null
+}
+
 tether_select_executables() {
     local prefix
     if command -v ros2 >/dev/null 2>&1 && prefix="$(ros2 pkg prefix tether_mpc 2>/dev/null)" &&

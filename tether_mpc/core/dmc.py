@@ -25,8 +25,9 @@ Dynamic Matrix Control of the winch, in two modes behind one interface.
     The same step-response model and dynamic matrix, with: a prediction that continues the
     integrating ramp past N; an alpha-beta correction of depth and of an unmeasured speed
     disturbance (offset-free under currents and gain error, and it filters sensor noise);
-    output and move-suppression weights; the setpoint preview; and the pulse-rate and
-    pulse-rate-change limits as constraints of a QP solved to optimality each step by DAQP.
+    output and move-suppression weights; the setpoint preview, followed by its own rate
+    schedule, the QP optimising deviations from it; and the pulse-rate and pulse-rate-change
+    limits as constraints of that QP, solved to optimality each step by DAQP.
 
 A closed loop reads::
 
@@ -44,6 +45,7 @@ import math
 
 import numpy as np
 
+from .gain_estimator import GainEstimator
 from .settings import setting
 from .settings import Settings
 from .settings import SettingsError
@@ -57,6 +59,13 @@ DMC = 'dmc'
 # Only the ratio of the two weights shapes the moves; outside this range the offline sweep
 # (test_dmc.py) sees chatter (below) or a lagging winch (above).
 MOVE_WEIGHT_RATIO = (5.0e-4, 0.05)
+# The loop takes a new gain estimate when it differs from the one in use by more than this
+# fraction: the moves do not follow the estimate's last-digit wander.
+GAIN_DEADBAND = 0.005
+# m: a preview within this of the last step's shifted by a period continues it (its setpoint
+# now and schedule are known, the deviation from it carried on). A heave-compensated preview
+# moves by millimetres as the swell forecast updates; a new plan or a stop moves it further.
+PREVIEW_TOLERANCE = 0.02
 
 
 @dataclass(frozen=True)
@@ -76,6 +85,14 @@ class DmcSettings(Settings):
         low=0.0, high=0.1)
     model_lag: float = setting(0.0, 's', 'First-order lag of the prediction model', low=0.0,
                                high=10.0)
+    model_payout_lag: float = setting(
+        0.0, 's', "First-order lag of the payout behind the pulse rate (the payload's inertia "
+        "and drag, the tether's stretch), added to model_lag in dmc mode; paper mode keeps "
+        'the published model', low=0.0, high=10.0)
+    model_delay: float = setting(
+        0.0, 's', 'Dead time of the measured depth behind the pulses in the prediction model: '
+        "the sensor's conversion and read-out (dmc mode; paper mode models none). The moves "
+        'then aim the true depth, not the late reading, at the setpoint', low=0.0, high=1.0)
     error_weight: float = setting(
         1.0, '1/m^2', 'Weight on the mean squared tracking error over the horizon (dmc mode)',
         low=0.1, high=10.0, runtime=True)
@@ -87,7 +104,7 @@ class DmcSettings(Settings):
         0.005, 'm', 'Expected depth measurement noise (sets the estimator gains, dmc mode)',
         low=1.0e-6, high=0.05, runtime=True)
     disturbance_accel: float = setting(
-        0.05, 'm/s^2', 'How fast unmodelled payload speed may change: currents, gain error '
+        0.02, 'm/s^2', 'How fast unmodelled payload speed may change: currents, gain error '
         '(sets the estimator gains, dmc mode)', low=1.0e-6, high=0.5, runtime=True)
     jump_sigmas: float = setting(
         4.0, 'noise std', 'An innovation larger than this many noise_std is taken whole as a '
@@ -105,11 +122,12 @@ class DmcSettings(Settings):
             raise SettingsError(
                 f'control_horizon ({self.control_horizon}) must not exceed prediction_horizon '
                 f'({self.prediction_horizon})')
-        if self.model_lag > 0.25 * self.prediction_horizon * self.control_period:
+        settle = self.model_lag + self.model_payout_lag + self.model_delay
+        if settle > 0.25 * self.prediction_horizon * self.control_period:
             raise SettingsError(
-                f'model_lag {self.model_lag} s is too long for a '
+                f'model_lag + model_payout_lag + model_delay ({settle:g} s) is too long for a '
                 f'{self.prediction_horizon * self.control_period:g} s horizon: lengthen '
-                'prediction_horizon so the lag settles inside it')
+                'prediction_horizon so the response settles to its ramp inside it')
 
 
 def alpha_beta_gains(noise_std, accel_std, period):
@@ -149,11 +167,21 @@ def model_gain(settings, limits):
     return settings.model_gain or limits.depth_per_pulse
 
 
+def model_lag(settings):
+    """Return the model's lag, s: ``model_lag``, plus ``model_payout_lag`` in ``dmc`` mode."""
+    return settings.model_lag + (settings.model_payout_lag if settings.mode == DMC else 0.0)
+
+
+def model_delay(settings):
+    """Return the model's dead time, s: ``model_delay`` in ``dmc`` mode, none in ``paper``."""
+    return settings.model_delay if settings.mode == DMC else 0.0
+
+
 def model_for(settings, limits):
     """Return the step-response model that ``settings`` describe."""
     return StepResponse.from_transfer_function(
         model_gain(settings, limits), settings.control_period, settings.prediction_horizon,
-        settings.model_lag)
+        model_lag(settings), model_delay(settings))
 
 
 class PredictionEstimator:
@@ -178,7 +206,9 @@ class PredictionEstimator:
         self.settings = settings
         self.model = model
         n = settings.prediction_horizon
-        self._step = model.coefficients[:n]
+        self._model_step = model.coefficients[:n]
+        self._step = self._model_step
+        self.model_scale = 1.0
         # The paper truncates the ramp at N; ours continues it when the plant integrates.
         self._continue_ramp = settings.mode == DMC and model.integrating
         self.retune(settings)
@@ -197,6 +227,26 @@ class PredictionEstimator:
         self._correction = self.alpha + self.beta * np.arange(settings.prediction_horizon + 1)
         self._jump = (settings.jump_sigmas * settings.noise_std
                       if settings.mode == DMC and settings.jump_sigmas > 0.0 else math.inf)
+
+    def scale_model(self, ratio):
+        """
+        Scale the step response by ``ratio``: a new depth-per-pulse estimate over the model's.
+
+        The ramp the held pulse rate adds to the prediction changes with the gain, but the
+        correction may already have learned part of that change as an unexplained speed (the
+        slope of the prediction's end beyond the model's): the new gain explains that speed
+        first, and only the rest of the change moves the prediction.
+        """
+        step = self._model_step * float(ratio)
+        if self._continue_ramp:
+            p = self._prediction
+            change = (step[-1] - step[-2] - self._step[-1] + self._step[-2]) * self._rate
+            unexplained = p[-1] - p[-2] - (self._step[-1] - self._step[-2]) * self._rate
+            explained = math.copysign(min(abs(change), abs(unexplained)), change) \
+                if change * unexplained > 0.0 else 0.0
+            p[1:] += (step - self._step) * self._rate - explained * np.arange(1, p.size)
+        self.model_scale = float(ratio)
+        self._step = step
 
     def reset(self, depth, pulse_rate=0.0):
         """Start again at rest (or at ``pulse_rate``) at ``depth``; return the estimate."""
@@ -260,6 +310,12 @@ class PredictionEstimator:
         return self.estimate()
 
 
+def _clip(values, limit):
+    """Clip ``values`` to ``-limit .. limit`` in place (np.clip is slow on short arrays)."""
+    np.minimum(values, limit, out=values)
+    np.maximum(values, -limit, out=values)
+
+
 def _solve_qp(hessian, linear, constraint_matrix, upper, lower):
     """Solve ``min 0.5 x'Hx + f'x`` s.t. ``lower <= [x; Cx] <= upper`` with DAQP."""
     import daqp  # imported here so the unconstrained and paper paths need no solver
@@ -286,27 +342,166 @@ class DmcController:
         self.limits = limits
         self.model = model
         self.solves = {'unconstrained': 0, 'qp': 0, 'fallback': 0}
+        # The last step's preview (its first is the setpoint now) and its schedule's rate.
+        self._last_reference, self._last_schedule, self._schedule_now = None, 0.0, 0.0
+        self.model_scale = 1.0
         self.retune(settings)
+
+    def scale_model(self, ratio):
+        """
+        Scale the model's depth per pulse by ``ratio`` (an online estimate over the model's).
+
+        An integrating model's step response is linear in its gain, so the dynamic matrix
+        scales by ``ratio``; with the move weight on speed (gain x rate) the QP's Hessian
+        scales by ``ratio^2``, its linear term by ``ratio`` and the unconstrained gain by
+        ``1 / ratio``: nothing is rebuilt.
+        """
+        self.model_scale = float(ratio)
 
     def retune(self, settings):
         """Take new weights while running; rebuilds the precomputed gain."""
         n, nu = settings.prediction_horizon, settings.control_horizon
         self.settings = settings
+        # The reading shows the depth a dead time late: the reading k periods ahead should
+        # show the setpoint of k - delay periods ahead (none in paper mode).
+        self._reference_at = np.arange(1, n + 1) - model_delay(settings) / settings.control_period
         if settings.mode == PAPER:
             a = dynamic_matrix(self.model, n, consecutive_move_times(nu))
             self._gain = np.linalg.solve(a.T @ a, a.T)
             return
-        a = dynamic_matrix(self.model, n, geometric_move_times(n, nu))
+        times = geometric_move_times(n, nu)
+        a = dynamic_matrix(self.model, n, times)
+        # A blocked move stands for the ramp over the periods since the one before it: the
+        # motor may change its rate by one period's worth in each of them.
+        self._move_periods = np.diff(times, prepend=-1).astype(float)
+        self._move_times = times
         gain = model_gain(settings, self.limits)
         error_weight = settings.error_weight / n
-        self._hessian = error_weight * (a.T @ a) + settings.move_weight * gain ** 2 * np.eye(nu)
+        move_weight = settings.move_weight * gain ** 2
+        self._hessian = error_weight * (a.T @ a) + move_weight * np.eye(nu)
         self._weighted_a = error_weight * a.T
         self._gain = np.linalg.solve(self._hessian, self._weighted_a)
         self._cumulative = np.tril(np.ones((nu, nu)))
+        # Depth per period of a 1 Hz rate held, m/Hz: turns the preview's speed into rates.
+        s = self.model.extended(n)
+        self._ramp = s[-1] - s[-2] if self.model.integrating else 0.0
+        # The step response is the ramp plus a transient that settles to a constant (lag,
+        # dead time): the response to a whole rate schedule is then sums plus a short
+        # convolution, O(N) per step instead of the N x N product.
+        transient = s - self._ramp * np.arange(1, n + 1)
+        self._settled = transient[-1]
+        kernel = transient - self._settled
+        live = np.flatnonzero(np.abs(kernel) > 1e-12 * max(abs(s[-1]), 1e-300))
+        self._transient = kernel[:live[-1] + 1] if live.size else kernel[:0]
+        # The rate's lag: the schedule leads the speed it asks for by it (dmc mode's model).
+        self._lag_periods = model_lag(settings) / settings.control_period
+
+    def delayed_reference(self, reference):
+        """
+        Return the setpoints (m) the reading should show 1..N periods ahead, ``dmc`` mode.
+
+        The preview ``reference`` (m, 1..N ahead) itself with no ``model_delay``; else each
+        setpoint a dead time later (interpolated; before the preview's first, extended along
+        its first step), so that the true depth, not the late reading, meets it.
+        """
+        reference = np.asarray(reference, dtype=float)
+        at = self._reference_at
+        if at[0] == 1.0 or reference.size < 2:
+            return reference
+        shifted = np.interp(at, np.arange(1, reference.size + 1), reference)
+        before = at < 1.0
+        shifted[before] = reference[0] + (at[before] - 1.0) * (reference[1] - reference[0])
+        return shifted
+
+    def feedforward(self, reference, previous, last=None, setpoint_now=None):
+        """
+        Return the rate schedule that follows the preview, and the model's response to it.
+
+        The preview's own schedule (Hz over each period, within the rate limit) pays out its
+        per-period increments at the model's gain, led by the model's lag; a dead time needs
+        nothing, since the preview is delayed by it too (:meth:`delayed_reference`). The rate
+        now runs apart from that schedule by the deviation the last steps chose, and that
+        deviation is carried on: the QP optimises changes of it, so a preview the model can
+        follow costs no move whatever the move blocking, and a correction under way is not
+        taken back. A settling model (no rate for a speed) holds ``previous``.
+
+        Parameters
+        ----------
+        reference : array_like
+            Setpoint preview, m, 1..N periods ahead (before :meth:`delayed_reference`).
+        previous : float
+            Rate over the last period, Hz (the estimate's).
+        last : tuple of float, optional
+            ``(setpoint now, m; the schedule's rate over the last period, Hz)``, as the last
+            step's preview gave them; by default (a new preview) the setpoint now is
+            extrapolated from the preview (exact inside a cubic move, not across the end of
+            one) and no deviation is carried.
+        setpoint_now : float, optional
+            The setpoint now, m, when the caller knows it: exact whenever the steps come
+            (a late or early step shifts the preview by other than a period).
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(rates, response)``: the schedule with the deviation carried, Hz (N), and the
+            depth change it makes over the held rate's free response, m, 1..N periods ahead.
+
+        """
+        reference = np.asarray(reference, dtype=float)
+        n = reference.size
+        if self._ramp <= 0.0 or n < 5:
+            return np.full(n, float(previous)), np.zeros(n)
+        ramp = self._ramp * self.model_scale
+        if setpoint_now is not None:
+            now = float(setpoint_now)
+        elif last is None:
+            now = 4.0 * reference[0] - 6.0 * reference[1] + 4.0 * reference[2] - reference[3]
+        else:
+            now = last[0]
+        # The preview's rates over periods 0 .. N-1.
+        schedule = np.empty(n)
+        schedule[0] = reference[0] - now
+        np.subtract(reference[1:], reference[:-1], out=schedule[1:])
+        schedule /= ramp
+        if self._lag_periods > 0.0:
+            # A first-order lag passes u - tau du/dt: lead the speed by tau times its slope.
+            schedule += self._lag_periods * np.gradient(schedule)
+        limit = self.limits.max_pulse_rate
+        _clip(schedule, limit)
+        self._schedule_now = float(schedule[0])
+        # A new preview (the first step, a new plan, after a stop) starts with no deviation.
+        if last is not None and previous != last[1]:
+            schedule += previous - last[1]
+            _clip(schedule, limit)
+        rates = schedule
+        offset = rates - previous
+        # Response to the changes: ramp part, settled offset, then the short transient.
+        response = np.cumsum(offset)
+        response *= ramp
+        response += (self._settled * self.model_scale) * offset
+        if self._transient.size:
+            changes = np.empty(n)
+            changes[0] = offset[0]
+            np.subtract(rates[1:], rates[:-1], out=changes[1:])
+            response += np.convolve(changes, self._transient * self.model_scale)[:n]
+        return rates, response
+
+    def _last_step(self, reference):
+        """
+        Return the setpoint now (m) and the schedule's last rate (Hz), or None.
+
+        Known when the last step's preview was this one's a period earlier (within
+        :data:`PREVIEW_TOLERANCE`): a step one period later saw now as its first setpoint.
+        """
+        last = self._last_reference
+        if last is None or last.shape != reference.shape \
+                or np.max(np.abs(last[1:] - reference[:-1])) > PREVIEW_TOLERANCE:
+            return None
+        return float(last[0]), self._last_schedule
 
     def unconstrained_moves(self, error):
         """Return the optimal moves ignoring the limits, Hz, for a tracking error (m, 1..N)."""
-        return self._gain @ error
+        return (self._gain @ error) / self.model_scale
 
     def qp_problem(self, error):
         """
@@ -319,11 +514,47 @@ class DmcController:
             ``x`` (Hz), with ``cumulative @ x`` the rate changes they add up to.
 
         """
-        return self._hessian, -(self._weighted_a @ error), self._cumulative
+        scale = self.model_scale
+        linear = -(self._weighted_a @ error) * scale
+        return self._hessian * scale ** 2, linear, self._cumulative
 
-    def step(self, estimate, reference):
+    def deviation_bounds(self, rates, previous):
+        """
+        Return the bounds of the QP over deviations from the rate schedule ``rates`` (Hz).
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(lower, upper)`` on ``[x; cumulative @ x]``: the total rate's change over each
+            blocked move's periods within the pulse-rate-change limit, and the total rate at
+            each move time within the pulse-rate limit.
+
+        """
+        limit = self.limits.max_pulse_rate
+        max_move = self.limits.max_pulse_accel * self.settings.control_period
+        nu = self._move_times.size
+        at_moves = rates[self._move_times]
+        lower, upper = np.empty(2 * nu), np.empty(2 * nu)
+        # Change of the total rate over each move's periods: the schedule's plus the move.
+        changes = upper[:nu]
+        changes[0] = at_moves[0] - previous
+        np.subtract(at_moves[1:], at_moves[:-1], out=changes[1:])
+        np.subtract(-max_move * self._move_periods, changes, out=lower[:nu])
+        np.subtract(max_move * self._move_periods, changes, out=upper[:nu])
+        # A rate left outside the limits (limits lowered at run time) must stay feasible:
+        # the first move may then exceed the change limit to get back inside.
+        lower[0] = min(lower[0], limit - at_moves[0])
+        upper[0] = max(upper[0], -limit - at_moves[0])
+        np.subtract(-limit, at_moves, out=lower[nu:])
+        np.subtract(limit, at_moves, out=upper[nu:])
+        return lower, upper
+
+    def step(self, estimate, reference, setpoint_now=None):
         """
         Return the pulse rate to command now (it decides; it advances nothing in time).
+
+        In ``dmc`` mode it keeps the preview, so that the next step, a period later, knows
+        the setpoint now and the deviation from the preview's schedule (:meth:`feedforward`).
 
         Parameters
         ----------
@@ -331,6 +562,9 @@ class DmcController:
             From :meth:`PredictionEstimator.step`.
         reference : array_like
             Setpoints 1 .. N periods ahead, m (N = prediction horizon).
+        setpoint_now : float, optional
+            The setpoint now, m (``dmc`` mode's feed-forward; by default taken from the last
+            step's preview, which is exact only when the steps come a period apart).
 
         Returns
         -------
@@ -342,35 +576,29 @@ class DmcController:
         n = self.settings.prediction_horizon
         if reference.shape != (n,):
             raise ValueError(f'reference must hold {n} setpoints, got shape {reference.shape}')
-        error = reference - estimate.prediction[1:]
-        moves = self.unconstrained_moves(error)
         previous = estimate.pulse_rate
         limit = self.limits.max_pulse_rate
         if self.settings.mode == PAPER:
+            moves = self.unconstrained_moves(reference - estimate.prediction[1:])
             return float(np.clip(previous + moves[0], -limit, limit))
-        max_move = self.limits.max_pulse_accel * self.settings.control_period
-        rates = previous + np.cumsum(moves)
-        if np.all(np.abs(moves) <= max_move) and np.all(np.abs(rates) <= limit):
+        rates, response = self.feedforward(reference, previous, self._last_step(reference),
+                                           setpoint_now)
+        self._last_reference, self._last_schedule = reference, self._schedule_now
+        error = self.delayed_reference(reference) - estimate.prediction[1:] - response
+        moves = self.unconstrained_moves(error)
+        lower, upper = self.deviation_bounds(rates, previous)
+        values = np.concatenate([moves, np.cumsum(moves)])
+        if np.all(values >= lower) and np.all(values <= upper):
             self.solves['unconstrained'] += 1
-            return float(rates[0])
-        nu = moves.size
-        move_upper = np.full(nu, max_move)
-        move_lower = -move_upper
-        rate_upper, rate_lower = limit - previous, -limit - previous
-        # A rate left outside the limits (limits lowered at run time) must stay feasible:
-        # the first move may then exceed the change limit to get back inside.
-        move_lower[0] = min(move_lower[0], rate_upper)
-        move_upper[0] = max(move_upper[0], rate_lower)
-        upper = np.concatenate([move_upper, np.full(nu, rate_upper)])
-        lower = np.concatenate([move_lower, np.full(nu, rate_lower)])
+            return float(rates[0] + moves[0])
         hessian, linear, cumulative = self.qp_problem(error)
         solution, exitflag = _solve_qp(hessian, linear, cumulative, upper, lower)
         if exitflag >= 1:
             self.solves['qp'] += 1
-            rate = previous + solution[0]
+            rate = rates[0] + solution[0]
         else:
             self.solves['fallback'] += 1
-            rate = previous + np.clip(moves[0], move_lower[0], move_upper[0])
+            rate = rates[0] + np.clip(moves[0], lower[0], upper[0])
         return float(np.clip(rate, -limit, limit))
 
 
@@ -398,3 +626,36 @@ def build(settings, limits, initial_depth=0.0, model=None):
     model = model if model is not None else model_for(settings, limits)
     return (PredictionEstimator(settings, model, initial_depth),
             DmcController(settings, limits, model))
+
+
+def gain_estimator_for(settings, gain_settings, limits, initial_depth=0.0):
+    """
+    Make the online gain estimator of a ``dmc`` loop; None in ``paper`` mode.
+
+    It starts from the model's depth per pulse (:func:`model_gain`) and runs even while
+    ``gain_estimation`` is off (it is then frozen), so that switching it on at run time works.
+    """
+    if settings.mode != DMC:
+        return None
+    return GainEstimator.from_settings(gain_settings, model_gain(settings, limits), settings,
+                                       initial_depth)
+
+
+def follow_gain(estimator, controller, gain_estimator):
+    """
+    Scale the loop's model to the gain estimate if it moved past :data:`GAIN_DEADBAND`.
+
+    With ``gain_estimation`` off the model goes back to its own gain.
+
+    Returns
+    -------
+    bool
+        True if the model was rescaled.
+
+    """
+    ratio = gain_estimator.ratio if gain_estimator.settings.gain_estimation else 1.0
+    if abs(ratio - controller.model_scale) <= GAIN_DEADBAND * controller.model_scale:
+        return False
+    estimator.scale_model(ratio)
+    controller.scale_model(ratio)
+    return True

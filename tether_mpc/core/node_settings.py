@@ -24,13 +24,20 @@ settings of a core block live beside it (``dmc``, ``plant``, ``safety``, ...).
 from dataclasses import dataclass
 
 from .dmc import DmcSettings
+from .gain_estimator import GainSettings
+from .heave import HeaveSettings
 from .ms5837 import DepthSettings
 from .plant import PlantSettings
 from .safety import SafetySettings
+from .sea import ImuSettings
+from .sea import SeaSettings
 from .settings import DepthEnvelope
+from .settings import quote
 from .settings import setting
 from .settings import Settings
+from .settings import SettingsError
 from .settings import WinchLimits
+from .shore_protocol import NAME_PATTERN
 from .supervision import PublisherSettings
 from .supervision import SensorCheckSettings
 from .supervision import StepperSettings
@@ -111,17 +118,82 @@ class PlayerSettings(Settings):
         low=0, high=100)
 
 
+@dataclass(frozen=True)
+class MqttSettings(Settings):
+    """How shore_link reaches the MQTT broker ashore: TLS only, one account per buoy."""
+
+    buoy_id: str = setting(
+        '', '', "This buoy's name in its MQTT topics tether/<buoy_id>/...; empty: the last "
+        "part of the node's namespace")
+    mqtt_host: str = setting('127.0.0.1', '', 'Broker host name or address (its TLS '
+                             'certificate must name it)')
+    mqtt_port: int = setting(8883, '', 'Broker TLS port', low=1, high=65535)
+    mqtt_ca_file: str = setting(
+        '', '', "CA certificate (PEM) that must have signed the broker's certificate; "
+        'required (TLS only)')
+    mqtt_username: str = setting('', '', 'MQTT account; empty: buoy_id')
+    mqtt_password_file: str = setting(
+        '', '', "File holding the account's password (keep it mode 0600); required; the "
+        'password is never logged')
+    mqtt_keepalive: float = setting(
+        30.0, 's', 'MQTT keep-alive: a silent link is found dead after about 1.5 times this',
+        low=5.0, high=3600.0)
+    reconnect_min: float = setting(
+        1.0, 's', 'Wait before the first reconnect attempt; doubles after each failure',
+        low=0.1, high=60.0)
+    reconnect_max: float = setting(
+        30.0, 's', 'Longest wait between reconnect attempts', low=0.1, high=3600.0)
+
+    def check(self):
+        if self.reconnect_min > self.reconnect_max:
+            raise SettingsError(f'reconnect_min ({self.reconnect_min} s) must not exceed '
+                                f'reconnect_max ({self.reconnect_max} s)')
+        for name in ('buoy_id', 'mqtt_username'):
+            value = getattr(self, name)
+            if value and not NAME_PATTERN.match(value):
+                raise SettingsError(f'{name}: {quote(value)} is not a name: 1 to 64 letters, '
+                                    'digits, _ . -, starting with a letter or digit')
+
+
+@dataclass(frozen=True)
+class ShoreLinkSettings(Settings):
+    """What shore_link sends ashore, what commands it takes, and its outbox."""
+
+    telemetry_period: float = setting(
+        5.0, 's', 'Period of the telemetry summary (about 170 bytes each: 5 s is about 3 MB '
+        'a day)', low=0.1, high=3600.0, runtime=True)
+    command_window: float = setting(
+        30.0, 's', "A command whose timestamp is further than this from the buoy's UTC clock "
+        'is refused as stale', low=1.0, high=3600.0, runtime=True)
+    command_max_bytes: int = setting(
+        16384, 'bytes', 'Largest command payload taken (a cast plan inline)', low=1024,
+        high=65536)
+    reply_timeout: float = setting(
+        10.0, 's', "How long a command waits for its node's answer on command_result before "
+        'the reply says none came', low=0.5, high=120.0, runtime=True)
+    outbox_path: str = setting(
+        '', '', 'SQLite file of the store-and-forward outbox; empty: '
+        '$ROS_HOME/tether_mpc/shore_<buoy_id>.sqlite3 ($ROS_HOME defaults to ~/.ros)')
+    outbox_capacity: int = setting(
+        100000, 'messages', 'Most messages kept while the broker cannot be reached; past it the '
+        'oldest are dropped, and counted', low=10, high=10000000)
+
+
 # The settings classes each node declares as parameters, in declaration order. The winch limits
 # are shared (the /** section); sim_plant's DepthSettings describe the simulated water.
 NODE_SETTINGS = {
     'depth_sensor': (DepthSettings, SensorCheckSettings, SerialSettings),
     'trajectory_publisher': (TrajectorySettings, PublisherSettings, DepthEnvelope, WinchLimits),
-    'dmc_controller': (DmcSettings, ControllerSupervision, DepthEnvelope, WinchLimits),
+    'dmc_controller': (DmcSettings, GainSettings, HeaveSettings, ControllerSupervision,
+                       DepthEnvelope, WinchLimits),
     'stepper_pfm': (StepperSettings, SafetySettings, SerialSettings, DepthEnvelope,
                     WinchLimits),
-    'sim_plant': (PlantSettings, PlantNodeSettings, DepthSettings, WinchLimits),
+    'sim_plant': (PlantSettings, SeaSettings, ImuSettings, PlantNodeSettings, DepthSettings,
+                  WinchLimits),
     'recorder': (RecorderSettings,),
     'player': (PlayerSettings,),
+    'shore_link': (MqttSettings, ShoreLinkSettings, DepthEnvelope, WinchLimits,
+                   TrajectorySettings),
 }
 # The settings several nodes share: a parameter file holds them once, in its /** section.
 SHARED_SETTINGS = (WinchLimits, DepthEnvelope)

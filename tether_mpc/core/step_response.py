@@ -58,9 +58,9 @@ class StepResponse:
         return self.coefficients.size
 
     @classmethod
-    def from_transfer_function(cls, gain, period, length, lag=0.0):
+    def from_transfer_function(cls, gain, period, length, lag=0.0, delay=0.0):
         """
-        Step response of ``gain / (s (lag s + 1))`` (pulse rate in Hz to depth in m).
+        Step response of ``gain exp(-delay s) / (s (lag s + 1))`` (pulse rate Hz to depth m).
 
         Parameters
         ----------
@@ -72,15 +72,21 @@ class StepResponse:
             Number of samples N.
         lag : float, optional
             First-order time constant of the motor/drum, s (0 for none).
+        delay : float, optional
+            Dead time of the measured depth behind the pulses, s (0 for none): the sensor's
+            conversion and read-out.
 
         """
         if not (math.isfinite(gain) and gain > 0.0):
             raise ValueError(f'gain must be a positive number of m per pulse, got {gain!r}')
         if not (math.isfinite(lag) and lag >= 0.0):
             raise ValueError(f'lag must be a non-negative number of seconds, got {lag!r}')
+        if not (math.isfinite(delay) and delay >= 0.0):
+            raise ValueError(f'delay must be a non-negative number of seconds, got {delay!r}')
         if int(length) != length or length < 2:
             raise ValueError(f'length must be a whole number >= 2, got {length!r}')
-        t = period * np.arange(1, int(length) + 1)
+        # The delayed response is the undelayed one shifted: zero until the delay has passed.
+        t = np.maximum(period * np.arange(1, int(length) + 1) - delay, 0.0)
         if lag > 0.0:
             # A step is constant between samples, so sampling the continuous response is exact.
             values = gain * (t - lag * -np.expm1(-t / lag))

@@ -385,6 +385,27 @@ class Trajectory:
         segment = self.segments[index]
         return (MOVING if t < segment.hold_start else HOLDING), index + 1
 
+    def remaining_plan(self, t):
+        """
+        Return the plan still to run at ``t``, as a cast plan dict without a start.
+
+        The current segment on: its hold shortened by what has passed (none left once done);
+        an interrupted move gets no ``move_time``, so it is timed afresh from the limits (the
+        payload resumes from rest, wherever it is). Used to continue after a safety hold.
+        """
+        phase, number = self.phase(t)
+        index = min(max(number, 1), len(self.segments)) - 1
+        current = self.segments[index]
+        if phase == HOLDING:
+            hold = max(current.end_time - t, 0.0)
+        elif phase == DONE:
+            hold = 0.0
+        else:
+            hold = current.hold_time
+        rest = [{'depth': s.depth, 'move_time': s.move_time, 'hold_time': s.hold_time}
+                for s in self.segments[index + 1:]]
+        return {'segments': [{'depth': current.depth, 'hold_time': hold}] + rest}
+
     def hold_mask(self, t):
         """Boolean array: True where ``t`` lies inside a hold (a move's end to its hold's end)."""
         times = np.asarray(t, dtype=float)

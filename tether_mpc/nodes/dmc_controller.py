@@ -25,13 +25,26 @@ safety layer holds the motor still (``winch/safety``, latched) or a second node 
 ``depth``, ``depth_setpoint_preview`` or ``winch/safety`` (the graph is asked twice a second),
 it also commands zero, and restarts from the measured depth at rest when that ends. A
 malformed input is refused with a throttled warning. ``controller_status`` (std_msgs/String,
-JSON, latched) tells its state and QP counters.
+JSON, latched) tells its state, QP counters and, in ``dmc`` mode, the model's depth per pulse as
+learned online (``model_gain_m_per_pulse``; ``gain_frozen`` while the winch is still, slow or
+held by ``winch/safety``, when nothing is learned).
+
+In ``dmc`` mode with ``heave_compensation`` it also subscribes ``buoy/imu`` (sensor_msgs/Imu,
+``linear_acceleration.z`` in m/s^2, REP-103 up, gravity included) and, once the heave model
+is warm (``heave_warmup``) and while the IMU is fresh (``imu_timeout``), controls the cable's
+depth instead of the pressure's: it feeds the estimator the measured depth with the heave put
+back and the wave's dynamic pressure taken out, and the controller the setpoints plus the
+predicted heave (:class:`~tether_mpc.core.heave.HeaveCompensator`); when the compensation
+starts or stops it restarts the estimator from the new measurement. A malformed or out of order
+IMU message is refused with a throttled warning; ``controller_status`` says whether it
+compensates (``heave_compensation``) and the heave estimate (``heave_m``, up).
 """
 
 import json
 import math
 
 from geometry_msgs.msg import Twist
+from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
 from std_msgs.msg import Float64MultiArray
 from std_msgs.msg import String
@@ -44,6 +57,9 @@ from .qos import LATCHED_QOS
 from .qos import SENSOR_QOS
 from .settings_node import SettingsNode
 from ..core import dmc
+from ..core.gain_estimator import GainSettings
+from ..core.heave import HeaveCompensator
+from ..core.heave import HeaveSettings
 from ..core.node_settings import ControllerSupervision
 from ..core.node_settings import NODE_SETTINGS
 from ..core.safety import check_depth
@@ -77,6 +93,10 @@ class DmcControllerNode(SettingsNode):
         settings = self.settings[dmc.DmcSettings]
         supervision = self.settings[ControllerSupervision]
         self.estimator, self.controller = dmc.build(settings, self.settings[WinchLimits])
+        # dmc mode learns the depth per pulse on its own depth readings; None in paper mode.
+        self.gain = dmc.gain_estimator_for(settings, self.settings[GainSettings],
+                                           self.settings[WinchLimits])
+        self.model_gain = dmc.model_gain(settings, self.settings[WinchLimits])
         self.depth_watch = Watchdog(supervision.depth_timeout)
         self.preview_watch = Watchdog(supervision.setpoint_timeout)
         self.preview = None        # (values, spacing)
@@ -89,6 +109,7 @@ class DmcControllerNode(SettingsNode):
         self.steps = 0
         self.state = None
         self.held_by = None        # what the stepper's safety layer stops the motor for
+        self.one_way_hold = False  # the safety layer refuses one direction (not a stop)
         self.contested = None      # reason: an input with more than one publisher
         self.restart = False       # restart the estimator at rest on the next reading
         self.last_graph_check = -math.inf
@@ -100,6 +121,12 @@ class DmcControllerNode(SettingsNode):
         self.create_subscription(Float64MultiArray, 'depth_setpoint_preview', self.on_preview,
                                  COMMAND_QOS)
         self.create_subscription(String, 'winch/safety', self.on_safety, LATCHED_QOS)
+        heave = self.settings[HeaveSettings]
+        self.compensator = None     # the heave compensation, dmc mode with an IMU
+        self.compensating = False   # whether the last step used it
+        self.last_imu = None        # (header stamp s, arrival s) of the last IMU sample
+        if settings.mode == dmc.DMC and heave.heave_compensation:
+            self.create_subscription(Imu, 'buoy/imu', self.on_imu, SENSOR_QOS)
         # Checks for silence often enough to act within depth_timeout, not every period.
         self.create_timer(supervision.depth_timeout / 3.0, self.watch_inputs)
         self.create_timer(1.0, self.publish_status)
@@ -114,6 +141,9 @@ class DmcControllerNode(SettingsNode):
         if dmc.DmcSettings in changed:
             self.estimator.retune(changed[dmc.DmcSettings])
             self.controller.retune(changed[dmc.DmcSettings])
+        if GainSettings in changed and self.gain is not None:
+            self.gain.retune(changed[GainSettings])
+            dmc.follow_gain(self.estimator, self.controller, self.gain)
         if ControllerSupervision in changed:
             self.depth_watch.retune(changed[ControllerSupervision].depth_timeout)
             self.preview_watch.retune(changed[ControllerSupervision].setpoint_timeout)
@@ -138,6 +168,40 @@ class DmcControllerNode(SettingsNode):
             self.warnings.warn('safety', f'winch/safety refused: {error!r:.80}')
             return
         self.held_by = reason if stopped else None
+        self.one_way_hold = not stopped and reason != 'ok'
+
+    def on_imu(self, message):
+        now = now_seconds(self)
+        stamp = message.header.stamp.sec + 1e-9 * message.header.stamp.nanosec
+        heave = self.settings[HeaveSettings]
+        settings = self.controller.settings
+        # A gap, by the clock here or by the stamps, leaves nothing of the swell's phase.
+        fresh = (self.last_imu is not None and now - self.last_imu[1] <= heave.imu_timeout
+                 and stamp - self.last_imu[0] <= heave.imu_timeout)
+        if fresh and not stamp > self.last_imu[0]:
+            self.warnings.warn('imu', f'buoy/imu stamped {stamp:.6f} s, not after the last '
+                                      f'({self.last_imu[0]:.6f} s): refused')
+            return
+        try:
+            if not fresh or self.compensator is None:
+                # First sample, or back after a gap: the heave model starts again.
+                compensator = HeaveCompensator(heave, settings.control_period,
+                                               settings.prediction_horizon)
+                compensator.step(message.linear_acceleration.z, 0.0)
+                self.compensator = compensator
+            else:
+                self.compensator.step(message.linear_acceleration.z, stamp - self.last_imu[0])
+        except ValueError as error:
+            self.warnings.warn('imu', f'buoy/imu refused: {error}')
+            return
+        self.last_imu = (stamp, now)
+
+    def _heave_since(self, now):
+        """Return the time since the last IMU sample (s), or None: no compensation now."""
+        if self.compensator is None or self.last_imu is None or not self.compensator.ready:
+            return None
+        since = now - self.last_imu[1]
+        return since if 0.0 <= since <= self.settings[HeaveSettings].imu_timeout else None
 
     def on_depth(self, message):
         now = now_seconds(self)
@@ -146,6 +210,16 @@ class DmcControllerNode(SettingsNode):
         except ValueError as error:
             self.warnings.warn('depth', f'depth refused: {error}')
             return
+        since = self._heave_since(now)
+        if (since is not None) != self.compensating:
+            # The loop's measurement changes meaning (cable depth or pressure depth): start
+            # again from it rather than take the difference as a displacement.
+            self.compensating = since is not None
+            self.restart = True
+            self.get_logger().info('heave compensation on' if self.compensating else
+                                   'heave compensation off: the pressure depth alone')
+        if self.compensating:
+            depth = self.compensator.cable_depth(depth, since)
         settings = self.controller.settings
         was_stale = self.depth_watch.expired(now)
         self.depth_watch.feed(now)
@@ -165,9 +239,16 @@ class DmcControllerNode(SettingsNode):
             # First reading, back after a gap, or after a hold: start from what is measured,
             # not from a prediction run on without measurements.
             estimate = self.estimator.reset(depth, applied)
+            if self.gain is not None:
+                self.gain.reset(depth)
             self.restart = False
         else:
             estimate = self.estimator.step(depth, applied, settings.control_period)
+            if self.gain is not None:
+                # A one-way hold may have stopped the motor without our model of it knowing.
+                self.gain.step(depth, applied, settings.control_period,
+                               frozen=self.one_way_hold)
+                dmc.follow_gain(self.estimator, self.controller, self.gain)
         if self.preview_watch.expired(now):
             self._command(0.0, NO_SETPOINT)
             return
@@ -181,7 +262,14 @@ class DmcControllerNode(SettingsNode):
             self._warned_short_preview = True
         reference = resample_preview(values, spacing, age, settings.control_period,
                                      settings.prediction_horizon)
-        self._command(self.controller.step(estimate, reference), RUNNING)
+        # The setpoint now, read off the preview at this reading's time: the feed-forward
+        # stays exact when readings come late or early (DDS, a loaded machine).
+        setpoint_now = float(resample_preview(values, spacing, age - settings.control_period,
+                                              settings.control_period, 1)[0])
+        if self.compensating:
+            reference = self.compensator.reference(reference, since)
+            setpoint_now = None  # the compensated reference has no "now" of its own
+        self._command(self.controller.step(estimate, reference, setpoint_now), RUNNING)
 
     def watch_inputs(self):
         now = now_seconds(self)
@@ -241,7 +329,12 @@ class DmcControllerNode(SettingsNode):
         status = {'state': self.state, 'mode': self.controller.settings.mode,
                   'steps': self.steps, 'qp_solves': solves['qp'],
                   'qp_fallbacks': solves['fallback'], 'unconstrained': solves['unconstrained'],
-                  'command_hz': self.command}
+                  'command_hz': self.command,
+                  'model_gain_m_per_pulse': self.model_gain * self.controller.model_scale,
+                  'gain_frozen': self.gain is None or self.gain.frozen,
+                  'heave_compensation': self.compensating}
+        if self.compensator is not None:
+            status['heave_m'] = self.compensator.model.heave()
         self.status_pub.publish(String(data=json.dumps(status)))
 
     def stop_safely(self):

@@ -17,14 +17,19 @@
 
 Subscribes ``winch/pulse_rate`` (std_msgs/Float64, Hz, positive paying out) and runs the core
 plant every ``sample_period``; publishes ``pressure`` (sensor_msgs/FluidPressure, Pa, as the
-MS5837 would) and, for evaluation only, ``sim/true_depth`` (std_msgs/Float64, m, down). Like a
-real motor driver it stops when pulse rates stop coming for ``rate_timeout``. Displacement times
-count from the start of the first cast (from ``cast_state``).
+MS5837 would) and, for evaluation only, ``sim/true_depth`` (std_msgs/Float64, m, down, below
+the mean sea surface). Like a real motor driver it stops when pulse rates stop coming for
+``rate_timeout``. Displacement times count from the start of the first cast (from
+``cast_state``). With ``imu_period`` above 0 it also publishes the buoy's IMU every
+``imu_period`` on ``buoy/imu`` (sensor_msgs/Imu: ``linear_acceleration`` in m/s^2, REP-103 z up,
+the specific force with gravity, noise and a drifting bias; no orientation or angular rate), in
+a swell (``wave_height`` above 0) heaving with the waves.
 """
 
 import math
 
 from sensor_msgs.msg import FluidPressure
+from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
 from std_msgs.msg import String
 
@@ -40,6 +45,10 @@ from ..core.node_settings import NODE_SETTINGS
 from ..core.node_settings import PlantNodeSettings
 from ..core.plant import PlantSettings
 from ..core.plant import WinchPlant
+from ..core.sea import BuoyImu
+from ..core.sea import ImuSettings
+from ..core.sea import Sea
+from ..core.sea import SeaSettings
 from ..core.settings import WinchLimits
 from ..core.supervision import Watchdog
 
@@ -54,7 +63,7 @@ class SimPlantNode(SettingsNode):
         super().__init__(**node_options)
         node = self.settings[PlantNodeSettings]
         self.plant = WinchPlant(self.settings[PlantSettings], self.settings[WinchLimits],
-                                node.sample_period)
+                                node.sample_period, self.settings[SeaSettings])
         self.water = DepthConverter(self.settings[DepthSettings])
         self.rate = 0.0
         self.rate_watch = Watchdog(node.rate_timeout)
@@ -63,19 +72,42 @@ class SimPlantNode(SettingsNode):
         self.longest_step = 5.0 * node.sample_period
         self.events_aligned = False
         self.frame_id = self.settings[DepthSettings].sensor_frame
-        noise_pa = self.settings[PlantSettings].noise_std * self.water.pascal_per_metre
+        plant = self.settings[PlantSettings]
+        # Quantising to a resolution q adds a uniform error of variance q^2 / 12.
+        noise_pa = math.hypot(plant.noise_std, plant.sensor_resolution / math.sqrt(12.0)) \
+            * self.water.pascal_per_metre
         self.variance = noise_pa ** 2
         self.pressure_pub = self.create_publisher(FluidPressure, 'pressure', SENSOR_QOS)
         self.true_depth_pub = self.create_publisher(Float64, 'sim/true_depth', SENSOR_QOS)
         self.create_subscription(Float64, 'winch/pulse_rate', self.on_pulse_rate, SENSOR_QOS)
         self.create_subscription(String, 'cast_state', self.on_cast_state, LATCHED_QOS)
         self.create_timer(node.sample_period, self.tick)
-        plant = self.settings[PlantSettings]
+        imu = self.settings[ImuSettings]
+        self.imu = None
+        if imu.imu_period > 0.0:
+            # In calm water the IMU still reads gravity, its bias and its noise.
+            self.imu = BuoyImu(imu, self.plant.sea or Sea(SeaSettings()))
+            self.imu_pub = self.create_publisher(Imu, 'buoy/imu', SENSOR_QOS)
+            self.last_imu = None
+            self.create_timer(imu.imu_period, self.publish_imu)
+        sea = self.settings[SeaSettings]
+        if self.plant.sea is not None:
+            self.get_logger().info(
+                f'swell: Hs {sea.wave_height:g} m, Tp {sea.wave_period:g} s, gamma '
+                f'{sea.wave_peak_enhancement:g}, {sea.wave_components} components')
+        if self.imu is not None:
+            self.get_logger().info(f'buoy IMU every {imu.imu_period:g} s, noise '
+                                   f'{imu.imu_noise_std:g} m/s^2, bias {imu.imu_bias:g} m/s^2')
+        drum = (f'drum layers from {plant.drum_core_diameter:g} m core, '
+                f'{plant.drum_cable_diameter:g} m cable, {plant.drum_width:g} m wide'
+                if plant.drum_core_diameter > 0.0 else 'no drum layers')
         self.get_logger().info(
-            f'simulated winch: {plant.gain:g} m/pulse, lag {plant.lag:g} s, noise '
-            f'{plant.noise_std:g} m, cable angle {plant.cable_angle_deg:g} deg, '
-            f'{len(plant.displacement_times)} displacement(s), sampling every '
-            f'{node.sample_period:g} s')
+            f'simulated winch: {plant.gain:g} m/pulse ({drum}, {plant.cable_length:g} m of '
+            f'cable), lag {plant.lag:g} s, backlash {plant.backlash_pulses:g} pulses, noise '
+            f'{plant.noise_std:g} m, sensor delay {plant.sensor_delay:g} s, resolution '
+            f'{plant.sensor_resolution:g} m, cable angle {plant.cable_angle_deg:g} deg '
+            f'{plant.cable_angle_deg_per_m:+g} deg/m, {len(plant.displacement_times)} '
+            f'displacement(s), sampling every {node.sample_period:g} s')
 
     def on_pulse_rate(self, message):
         if not math.isfinite(message.data):
@@ -99,6 +131,8 @@ class SimPlantNode(SettingsNode):
             return  # no plan yet
         self.plant.event_origin = self.plant.time + (state['plan_start'] - now_seconds(self))
         self.events_aligned = True
+        # The offline simulator's imu_lead for the same run (the swell and the IMU start here).
+        self.get_logger().info(f'the cast starts at plant time {self.plant.event_origin:.3f} s')
 
     def tick(self):
         now = now_seconds(self)
@@ -119,6 +153,25 @@ class SimPlantNode(SettingsNode):
         message.variance = self.variance
         self.pressure_pub.publish(message)
         self.true_depth_pub.publish(Float64(data=self.plant.depth))
+
+    def publish_imu(self):
+        now = now_seconds(self)
+        dt = 0.0 if self.last_imu is None else max(0.0, now - self.last_imu)
+        self.last_imu = now
+        # The sea's time is the plant's, advanced at each tick: the IMU reads it as of now.
+        since_tick = 0.0 if self.last_tick is None else min(max(0.0, now - self.last_tick),
+                                                            self.longest_step)
+        message = Imu()
+        message.header.stamp = self.get_clock().now().to_msg()
+        message.header.frame_id = 'buoy_imu'
+        message.orientation_covariance[0] = -1.0  # no orientation (sensor_msgs/Imu)
+        message.angular_velocity_covariance[0] = -1.0
+        message.linear_acceleration.z = self.imu.read(self.plant.sea_time + since_tick, dt)
+        variance = self.imu.settings.imu_noise_std ** 2
+        message.linear_acceleration_covariance[0] = variance
+        message.linear_acceleration_covariance[4] = variance
+        message.linear_acceleration_covariance[8] = variance
+        self.imu_pub.publish(message)
 
 
 def main(args=None):

@@ -24,6 +24,7 @@ STACK_TOPICS = {
     'pressure': ('sensor_msgs/msg/FluidPressure', SENSOR_QOS),
     'depth': ('std_msgs/msg/Float64', SENSOR_QOS),
     'sim/true_depth': ('std_msgs/msg/Float64', SENSOR_QOS),
+    'buoy/imu': ('sensor_msgs/msg/Imu', SENSOR_QOS),
     'depth_setpoint': ('std_msgs/msg/Float64', COMMAND_QOS),
     'depth_setpoint_preview': ('std_msgs/msg/Float64MultiArray', COMMAND_QOS),
     'cast_state': ('std_msgs/msg/String', LATCHED_QOS),

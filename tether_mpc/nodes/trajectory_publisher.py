@@ -56,8 +56,6 @@ from ..core.node_settings import NODE_SETTINGS
 from ..core.settings import DepthEnvelope
 from ..core.supervision import PublisherSettings
 from ..core.trajectory import CastPlanError
-from ..core.trajectory import DONE
-from ..core.trajectory import HOLDING
 from ..core.trajectory import move_plan
 from ..core.trajectory import plan_from
 from ..core.trajectory import Trajectory
@@ -278,7 +276,7 @@ class TrajectoryPublisherNode(SettingsNode):
         if self.trajectory is not None:
             source = self.plan_source
             source += '' if source.endswith(RESUMED) else RESUMED
-            remaining = (self._remaining_plan(now), source, None, True)
+            remaining = (self.trajectory.remaining_plan(now), source, None, True)
             depth = self._clamp(self.trajectory.setpoint(now))  # until the payload is heard
         self._paused = {'depth': depth, 'plan': remaining, 'measured': False, 'since': now}
         self._listen_to_depth(True)
@@ -286,24 +284,6 @@ class TrajectoryPublisherNode(SettingsNode):
                                   'released')
         self._last_preview = -math.inf
         self._publish_state(now)
-
-    def _remaining_plan(self, now):
-        """Return the plan still to run at ``now``: the current segment on, its move re-timed."""
-        trajectory = self.trajectory
-        phase, number = trajectory.phase(now)
-        segments = trajectory.segments
-        index = min(max(number, 1), len(segments)) - 1
-        current = segments[index]
-        if phase == HOLDING:
-            hold = max(current.end_time - now, 0.0)
-        elif phase == DONE:
-            hold = 0.0
-        else:
-            hold = current.hold_time
-        # The interrupted move gets no move_time: it is timed afresh from the limits.
-        rest = [{'depth': s.depth, 'move_time': s.move_time, 'hold_time': s.hold_time}
-                for s in segments[index + 1:]]
-        return {'segments': [{'depth': current.depth, 'hold_time': hold}] + rest}
 
     def _resume(self, now):
         paused, self._paused = self._paused, None

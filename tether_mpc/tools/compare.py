@@ -49,6 +49,11 @@ SHIPPED_RUNS = (
     ('tank test 1, no disturbance', 'casts/tank.yaml', 'tank.yaml', 0.00093275),
     ('tank test 2, cross-current', 'casts/tank.yaml', 'tank_current.yaml', 0.00343450),
     ('tank test 3, displacements', 'casts/tank.yaml', 'tank_displacement.yaml', 0.00104725),
+    # The tank bench calibrated to Table 2 (lag, backlash, sensor delay and resolution; see
+    # benchmarks/tank_calibration.py).
+    ('calibrated tank test 1', 'casts/tank.yaml', 'tank_real.yaml', 0.00093275),
+    ('calibrated tank test 2', 'casts/tank.yaml', 'tank_real_current.yaml', 0.00343450),
+    ('calibrated tank test 3', 'casts/tank.yaml', 'tank_real_displacement.yaml', 0.00104725),
 )
 
 

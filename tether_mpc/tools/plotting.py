@@ -30,7 +30,8 @@ def _shade_holds(axis, time, hold_mask):
         axis.axvspan(time[start], time[min(stop, len(time) - 1)], color='0.92', zorder=0)
 
 
-def plot_runs(runs, path, title='', error_panel=False):
+def plot_runs(runs, path, title='', error_panel=False, reference=None, measured=True,
+              depth_label='depth (m, down)', error_limit=None):
     """
     Write a PNG of one or more runs of the same cast.
 
@@ -45,6 +46,14 @@ def plot_runs(runs, path, title='', error_panel=False):
         Figure title.
     error_panel : bool, optional
         Add a panel of the tracking error (depth minus setpoint), as the paper's figures do.
+    reference : tuple of (str, array_like), optional
+        A label and a depth (m, per sample of the first run) drawn thin beside the setpoint.
+    measured : bool, optional
+        Draw each run's measured depth (pale) under its true depth.
+    depth_label : str, optional
+        Label of the depth axis.
+    error_limit : float, optional
+        Half-range of the error panel, mm (default: fitted to the data).
 
     """
     count = 3 if error_panel else 2
@@ -56,11 +65,17 @@ def plot_runs(runs, path, title='', error_panel=False):
     for axis in axes:
         _shade_holds(axis, first.time, first.hold_mask)
     depth_axis.plot(first.time, first.setpoint, 'k--', lw=1.2, label='setpoint')
+    if reference is not None:
+        depth_axis.plot(first.time, reference[1], color='0.6', lw=0.8, label=reference[0])
     for label, run in runs:
-        line, = depth_axis.plot(run.time, run.measured_depth, lw=0.6, alpha=0.45)
+        if measured:
+            line, = depth_axis.plot(run.time, run.measured_depth, lw=0.6, alpha=0.45)
+            line, = depth_axis.plot(run.time, run.true_depth, lw=1.4, color=line.get_color(),
+                                    label=f'{label}: depth (measured pale)')
+        else:
+            line, = depth_axis.plot(run.time, run.true_depth, lw=1.3,
+                                    label=f'{label}: true depth')
         color = line.get_color()
-        depth_axis.plot(run.time, run.true_depth, lw=1.4, color=color,
-                        label=f'{label}: depth (measured pale)')
         if error_panel:
             axes[1].plot(run.time, 1e3 * (run.true_depth - run.setpoint), lw=1.0, color=color,
                          label=label)
@@ -69,12 +84,14 @@ def plot_runs(runs, path, title='', error_panel=False):
     for sign in (1, -1):
         rate_axis.axhline(sign * limit, color='r', lw=0.8, ls=':')
     depth_axis.invert_yaxis()  # depth positive down, drawn down as in the paper
-    depth_axis.set_ylabel('depth (m, down)')
+    depth_axis.set_ylabel(depth_label)
     depth_axis.legend(loc='best', fontsize=8)
     depth_axis.set_title(title or 'cast')
     if error_panel:
         axes[1].set_ylabel('error (mm, + too deep)')
         axes[1].axhline(0.0, color='k', lw=0.6)
+        if error_limit is not None:
+            axes[1].set_ylim(-error_limit, error_limit)
         axes[1].legend(loc='best', fontsize=8)
     rate_axis.set_ylabel('pulse rate (Hz, + pays out)')
     rate_axis.set_xlabel('time (s)   shaded: holds')
