@@ -158,7 +158,15 @@ def main(argv=None):
               f'{f["descent_max_error_m"]:.3f} | {f["hold_amplitude_m"]:.3f} | '
               f'{f["hold_rms_m"]:.3f} | {limit} |')
     largest = max(results, key=lambda result: result[2][PAPER].summary['mse_m2'])[0]
-    print(f'\nLargest paper-mode MSE: {largest} (the paper: test 2).\n')
+    print(f'\nLargest paper-mode MSE: {largest} (the paper: test 2).')
+    # What the paper describes for test 1 (Section 3.2, Fig. 18) beside what is reproduced.
+    test1 = figures(results[0][2][PAPER])
+    print(f'Test 1 against the paper: hold +-{test1["hold_amplitude_m"]:.3f} m (the paper: '
+          f'+-0.02 m, {test1["hold_amplitude_m"] / 0.02:.1f}x); descent max error '
+          f'{test1["descent_max_error_m"]:.3f} m (the paper: about 0.05 m); mean descent lag '
+          f'{test1["descent_lag_s"]:.2f} s (the paper: a visible lag, about 0.5 s from its '
+          'figure). Missing: an effect that delays the payload on the moves without '
+          "destabilising the dead-beat loop (paper mode's error here is a limit cycle).\n")
     print('| run | controller | mse_m2 | true_mse_m2 | descent lag s | hold +- m | '
           'pulse_rate_tv_hz | safety stops | true MSE dmc/paper | pulse-rate TV dmc/paper |')
     print('|---' * 10 + '|')
