@@ -344,18 +344,23 @@ def _heave_scores(heave, heave_estimate, hold_mask, summary):
     return scores
 
 
+def add_run_arguments(parser):
+    """Add the arguments that name an offline run: ``--cast``, ``--params``, ``--set``."""
+    parser.add_argument('--cast', required=True, help='cast plan YAML file')
+    parser.add_argument('--params', action='append', default=[],
+                        help='ROS 2 parameter file (config/tether_mpc.yaml format); repeatable')
+    parser.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                        help='override one parameter, value as YAML; repeatable')
+
+
 def _parser():
     parser = argparse.ArgumentParser(
         prog='python -m tether_mpc.tools.sim',
         description='Run a cast plan through the DMC loop offline (no ROS), faster than real '
                     'time, and print its metrics.')
-    parser.add_argument('--cast', required=True, help='cast plan YAML file')
-    parser.add_argument('--params', action='append', default=[],
-                        help='ROS 2 parameter file (config/tether_mpc.yaml format); repeatable')
+    add_run_arguments(parser)
     parser.add_argument('--controller', choices=(dmc.DMC, dmc.PAPER),
                         help='controller mode (default: dmc_controller.mode)')
-    parser.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
-                        help='override one parameter, value as YAML; repeatable')
     parser.add_argument('--seed', type=int, help='sensor noise seed (sim_plant.seed)')
     parser.add_argument('--duration', type=float, help='run length, s (default: the plan)')
     parser.add_argument('--json', action='store_true', help='print the summary as JSON')
@@ -363,7 +368,8 @@ def _parser():
     return parser
 
 
-def _print_table(summary, stream):
+def print_table(summary, stream):
+    """Print ``summary`` as aligned ``key  value`` lines."""
     width = max(len(key) for key in summary)
     for key, value in summary.items():
         text = f'{value:.6g}' if isinstance(value, float) else str(value)
@@ -393,7 +399,7 @@ def main(argv=None):
     if args.json:
         print(json.dumps(run.summary, sort_keys=True))
     else:
-        _print_table(run.summary, sys.stdout)
+        print_table(run.summary, sys.stdout)
     return 0
 
 

@@ -66,8 +66,10 @@ import clarabel
 import numpy as np
 from scipy import sparse
 
+from .sim import add_run_arguments
 from .sim import MAX_STEPS
 from .sim import node_configs
+from .sim import print_table
 from .sim import run_steps
 from ..core import dmc
 from ..core.plant import PlantSettings
@@ -559,11 +561,7 @@ def _parser():
         prog='python -m tether_mpc.tools.yardstick',
         description='The least true-depth MSE the winch allows on a cast: clairvoyant (every '
                     'disturbance known in advance) and revealed (each known once it shows).')
-    parser.add_argument('--cast', required=True, help='cast plan YAML file')
-    parser.add_argument('--params', action='append', default=[],
-                        help='ROS 2 parameter file (config/tether_mpc.yaml format); repeatable')
-    parser.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
-                        help='override one parameter, value as YAML; repeatable')
+    add_run_arguments(parser)
     parser.add_argument('--detection-periods', type=int, default=1, metavar='N',
                         help='control periods from the one a disturbance happens in to the '
                              're-plan that knows it: 1 (default) reacts at the first sample '
@@ -589,10 +587,7 @@ def main(argv=None):
     if args.json:
         print(json.dumps(figures, sort_keys=True))
     else:
-        width = max(len(key) for key in figures)
-        for key, value in figures.items():
-            text = f'{value:.6g}' if isinstance(value, float) else str(value)
-            print(f'{key:<{width}}  {text}')
+        print_table(figures, sys.stdout)
     return 0
 
 
