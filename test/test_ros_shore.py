@@ -22,6 +22,7 @@ These start node processes (DDS on localhost) and a real Mosquitto; they are mar
 """
 
 import json
+import math
 from pathlib import Path
 import signal
 import subprocess
@@ -29,6 +30,7 @@ import sys
 import time
 
 import pytest
+from std_msgs.msg import Float64
 from std_msgs.msg import String
 from tether_mpc.core.shore_protocol import command_payload
 from tether_mpc.core.shore_protocol import missing
@@ -38,6 +40,7 @@ from tether_mpc.io.mqtt import MqttLink
 from tether_mpc.io.mqtt import read_secret
 from tether_mpc.io.mqtt import SUBSCRIBED
 from tether_mpc.io.outbox import Outbox
+from tether_mpc.nodes.qos import COMMAND_QOS
 from tether_mpc.nodes.qos import LATCHED_QOS
 from tether_mpc.stack import NODES
 from tether_mpc.tools.broker import Broker
@@ -147,6 +150,18 @@ def test_a_fleet_commanded_and_logged_over_mqtt_losing_nothing(stacks, start_sta
         assert fleet.returncode == 0, fleet.stderr
         assert {name: row['link'] for name, row in json.loads(fleet.stdout).items()} == {
             'b1': 'online', 'b2': 'online'}
+
+        # What no node would publish reaches shore_link over ROS too: refused, and it stays up
+        # (a NaN in the telemetry would make its JSON unencodable and end the node).
+        setpoint = probe1.publisher(Float64, 'depth_setpoint', COMMAND_QOS)
+        status = probe1.publisher(String, 'controller_status', LATCHED_QOS)
+        assert probe1.wait_for_subscriber(setpoint) and probe1.wait_for_subscriber(status)
+        setpoint.publish(Float64(data=math.nan))
+        status.publish(String(data='{"state": "running", "command_hz": NaN}'))
+        assert wait(lambda: 'depth_setpoint refused' in stack1.log('shore_link'), 10.0, probe1)
+        heard = len(logged(log_dir, 'b1'))
+        assert wait(lambda: len(logged(log_dir, 'b1')) > heard + 2, 10.0, probe1)
+        assert stack1.processes['shore_link'].poll() is None
 
         # Hostile commands: each refused with its reason, before anything reaches ROS.
         operator = operator_link(broker, 'b1')

@@ -59,6 +59,7 @@ from ..core.cast_state import parse_cast_state
 from ..core.node_settings import MqttSettings
 from ..core.node_settings import NODE_SETTINGS
 from ..core.node_settings import ShoreLinkSettings
+from ..core.safety import check_depth
 from ..core.settings import DepthEnvelope
 from ..core.settings import WinchLimits
 from ..core.shore_protocol import CAST
@@ -230,13 +231,26 @@ class ShoreLinkNode(SettingsNode):
             seq, time.time(), self.depth, self.setpoint, self.cast, self.safety,
             self.controller, dropped)), retain=True)
 
+    def _checked_depth(self, message, what):
+        """Return the depth a message carries (m), or None, refused with a warning."""
+        try:
+            return check_depth(message.data)
+        except ValueError as error:  # a NaN would make the telemetry invalid JSON
+            self.warnings.warn(what, f'{what} refused: {error}')
+            return None
+
     def on_depth(self, message):
-        self.depth = message.data
+        depth = self._checked_depth(message, 'depth')
+        if depth is None:
+            return
+        self.depth = depth
         if self.hold is not None:
-            self.hold.add(now_seconds(self), message.data)
+            self.hold.add(now_seconds(self), depth)
 
     def on_setpoint(self, message):
-        self.setpoint = message.data
+        setpoint = self._checked_depth(message, 'depth_setpoint')
+        if setpoint is not None:
+            self.setpoint = setpoint
 
     def on_cast_state(self, message):
         try:
@@ -272,9 +286,15 @@ class ShoreLinkNode(SettingsNode):
 
     def on_controller(self, message):
         status = _json_object(message.data)
-        if status is not None:
-            self.controller = {'state': str(status.get('state'))[:60],
-                               'command_hz': status.get('command_hz')}
+        if status is None:
+            self.warnings.warn('controller_status', 'controller_status refused: not a JSON '
+                               'object')
+            return
+        rate = status.get('command_hz')
+        finite = (isinstance(rate, (int, float)) and not isinstance(rate, bool)
+                  and math.isfinite(rate))
+        self.controller = {'state': str(status.get('state'))[:60],
+                           'command_hz': float(rate) if finite else None}
 
     # The link ----------------------------------------------------------------------------
     def pump(self):
