@@ -22,7 +22,9 @@ from tether_mpc.core.ms5837 import compensate
 from tether_mpc.core.protocol import checksum
 from tether_mpc.core.protocol import numbers
 from tether_mpc.core.settings import WinchLimits
+from tether_mpc.io.params import collect_parameters
 from tether_mpc.io.serial_link import SerialLink
+from tether_mpc.tools.emulator import Emulator
 from tether_mpc.tools.emulator import PROM
 from tether_mpc.tools.emulator import raw_for
 from tether_mpc.tools.emulator import SensorBoard
@@ -149,3 +151,17 @@ def test_the_board_refuses_a_lower_case_checksum_like_the_nodes(stepper):
     messages, _ = _serve(board, link, 0.2)
     assert board.rate == 0.0 and board.bad_lines == 1
     assert any(m.verb == 'ERR' and 'garbled checksum' in m.fields[0] for m in messages)
+
+
+def test_the_emulated_boards_ride_the_same_sea_as_sim_plant(tmp_path):
+    # The emulator runs the core plant with sim_plant's settings: its swell included.
+    emulator = Emulator(collect_parameters([], ['sim_plant.wave_height=0.5']),
+                        tmp_path / 'stepper', tmp_path / 'sensor')
+    try:
+        heaves = set()
+        for _ in range(20):
+            emulator.step()
+            heaves.add(round(emulator.plant.heave, 6))
+        assert emulator.plant.sea is not None and len(heaves) > 10
+    finally:
+        emulator.close()

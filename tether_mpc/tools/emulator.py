@@ -53,6 +53,7 @@ from ..core.protocol import LineSplitter
 from ..core.protocol import numbers
 from ..core.protocol import ProtocolError
 from ..core.protocol import Sequence
+from ..core.sea import SeaSettings
 from ..core.settings import SettingsError
 from ..core.settings import WinchLimits
 from ..io.params import collect_parameters
@@ -219,7 +220,7 @@ class Emulator:
         plant_settings = node_settings(parameters, 'sim_plant')
         self.period = plant_settings[PlantNodeSettings].sample_period
         self.plant = WinchPlant(plant_settings[PlantSettings], plant_settings[WinchLimits],
-                                self.period)
+                                self.period, plant_settings[SeaSettings])
         self.water = DepthConverter(plant_settings[DepthSettings])
         self.stepper = StepperBoard(stepper_link, plant_settings[WinchLimits])
         self.sensor = SensorBoard(sensor_link, mode)
