@@ -54,6 +54,15 @@ class SerialSettings(Settings):
 
 
 @dataclass(frozen=True)
+class StateSettings(Settings):
+    """Where the nodes keep what they must know across a restart (cable out, tare, mission)."""
+
+    state_dir: str = setting(
+        '', '', 'Folder of the state files kept across restarts (one per node, written '
+        'atomically); empty: nothing is kept, every start is a first start')
+
+
+@dataclass(frozen=True)
 class ControllerSupervision(Settings):
     """When the controller stops trusting its input."""
 
