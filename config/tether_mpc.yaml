@@ -15,6 +15,8 @@
     max_depth: 10.0
     # Shallowest depth the winch may reel the payload in to [m] (range -1 .. 100)
     surface_margin: 0.0
+    # Folder of the state files kept across restarts (one per node, written atomically); empty: nothing is kept, every start is a first start
+    state_dir: ''
 
 '/**/depth_sensor':
   ros__parameters:

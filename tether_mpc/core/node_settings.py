@@ -205,4 +205,4 @@ NODE_SETTINGS = {
                    TrajectorySettings),
 }
 # The settings several nodes share: a parameter file holds them once, in its /** section.
-SHARED_SETTINGS = (WinchLimits, DepthEnvelope)
+SHARED_SETTINGS = (WinchLimits, DepthEnvelope, StateSettings)
