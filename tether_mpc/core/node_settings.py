@@ -191,12 +191,13 @@ class ShoreLinkSettings(Settings):
 # The settings classes each node declares as parameters, in declaration order. The winch limits
 # are shared (the /** section); sim_plant's DepthSettings describe the simulated water.
 NODE_SETTINGS = {
-    'depth_sensor': (DepthSettings, SensorCheckSettings, SerialSettings),
-    'trajectory_publisher': (TrajectorySettings, PublisherSettings, DepthEnvelope, WinchLimits),
+    'depth_sensor': (DepthSettings, SensorCheckSettings, SerialSettings, StateSettings),
+    'trajectory_publisher': (TrajectorySettings, PublisherSettings, DepthEnvelope, WinchLimits,
+                             StateSettings),
     'dmc_controller': (DmcSettings, GainSettings, HeaveSettings, ControllerSupervision,
                        DepthEnvelope, WinchLimits),
     'stepper_pfm': (StepperSettings, SafetySettings, SerialSettings, DepthEnvelope,
-                    WinchLimits),
+                    WinchLimits, StateSettings),
     'sim_plant': (PlantSettings, SeaSettings, ImuSettings, PlantNodeSettings, DepthSettings,
                   WinchLimits),
     'recorder': (RecorderSettings,),
