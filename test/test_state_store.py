@@ -79,6 +79,7 @@ def test_state_file_writes_only_changes_and_reports_disk_errors(tmp_path, monkey
     assert store.write({'n': 1}) is None
     mtime = os.stat(store.path).st_mtime_ns
     assert store.write({'n': 1}) is None and os.stat(store.path).st_mtime_ns == mtime
+
     def full(*args):
         raise OSError(28, 'No space left on device')
     monkeypatch.setattr(state_store, 'write_state', full)
