@@ -73,6 +73,10 @@
     start_delay: 2.0
     # Subscribers of depth_setpoint_preview (the controller, a recorder) to wait for before counting start_delay (range 0 .. 100)
     wait_for_subscribers: 1
+    # After an unclean stop mid-plan (state_dir set), once a depth is heard: hold (hold where the payload is) or surface (come up to 0 m at restart_speed) (one of: hold, surface)
+    restart_action: surface
+    # Peak speed of the restart recovery to the surface (never faster than the planning limit) [m/s] (range 0.05 .. 1)
+    restart_speed: 0.1
 
 '/**/dmc_controller':
   ros__parameters:
@@ -241,7 +245,7 @@
 
 '/**/recorder':
   ros__parameters:
-    # Bag folder to create; empty: bags/<date-time> here
+    # Bag folder to create; empty: bags/<date-time> here (split cast: the root folder of the day folders; empty: bags)
     output: ''
     # Bag storage (one of: mcap, sqlite3)
     storage: mcap
@@ -251,6 +255,16 @@
     flush_period: 1.0
     # When the bag cannot be written (a full disk) the recorder exits with status 3, the bag kept as its last flush: continue (the winch goes on unrecorded) or stop (it first sends winch/stop true, the operator-stop latch) (one of: continue, stop)
     on_failure: continue
+    # none: one bag, output; cast: one bag per cast, output/<YYYY-MM-DD>/<HHMMSS>-plan<N> (UTC), a new bag when cast_state shows a new plan (a resumed one stays in the bag of its cast), output a root folder (empty: bags) (one of: none, cast)
+    split: none
+    # With split cast: how long the bag of a cast goes on after the cast is done; then nothing is recorded until the next cast [s] (range 0 .. 86400)
+    cast_tail: 30.0
+    # With split cast: bound on the bags under output; at start and after a bag closes the oldest are deleted first, never the one being written; 0: no bound [MB] (range 0 .. 1e+08)
+    max_total_size: 0.0
+    # With split cast: below this much free space on the disk of output the bag is closed and nothing is recorded (the winch goes on); 0: no floor [MB] (range 0 .. 1e+08)
+    min_free_space: 100.0
+    # With split cast: recording starts again, with the next cast, once the free space is this much above min_free_space [MB] (range 0 .. 1e+08)
+    free_space_margin: 50.0
 
 '/**/player':
   ros__parameters:
@@ -303,5 +317,16 @@
     outbox_path: ''
     # Most messages kept while the broker cannot be reached; past it the oldest are dropped, and counted [messages] (range 10 .. 1e+07)
     outbox_capacity: 100000
+    # Fraction of the motor speed and acceleration a planned move may use; the rest is left to the controller for disturbances (range 0.05 .. 0.9)
+    speed_fraction: 0.8
+
+'/**/mission':
+  ros__parameters:
+    # Mission YAML file run at start (casts inline or as files relative to it); empty: idle until a mission comes on the mission topic
+    mission_file: ''
+    # Folder of the daily hold files (<data_dir>/<YYYY-MM-DD>/holds.csv, holds.nc) written from hold_event; empty: none are written
+    data_dir: ''
+    # How often the mission checks its schedule and the stack (a cast starts within this of its time) [s] (range 0.01 .. 1)
+    check_period: 0.1
     # Fraction of the motor speed and acceleration a planned move may use; the rest is left to the controller for disturbances (range 0.05 .. 0.9)
     speed_fraction: 0.8

@@ -5,11 +5,14 @@ source "$(dirname "$0")/lib/env.sh"
 
 usage() {
     cat >&2 <<'EOF'
-Send a depth command, a cast plan, a tare or an operator stop to a running stack, and wait
-for the answer of the node that takes it (on command_result).
+Send a depth command, a cast plan, a tare, an operator stop or a mission to a running stack,
+and wait for the answer of the node that takes it (on command_result).
 
-  scripts/send.sh [--namespace NS] (--depth M | --cast CAST.yaml | --tare | --stop | --release)
-                  [--wait] [--timeout S]
+  scripts/send.sh [--namespace NS] (--depth M | --cast CAST.yaml | --tare | --stop | --release
+                  | --mission MISSION.yaml | --stop-mission) [--wait] [--timeout S]
+
+--mission checks the mission file (its cast files inlined) and sends it to the mission node;
+--stop-mission ends the running mission after its current cast.
 
 Exit 0 only when the node that takes the command confirmed it; 1 when it refused, nobody
 listened or no answer came within --timeout (default 10 s). --wait prints the cast state

@@ -134,3 +134,44 @@ def test_hostile_text_is_refused(text, reason):
 def test_non_text_is_refused():
     with pytest.raises(ValueError, match='text'):
         parse_cast_state(b'{}')
+
+
+SETTLE_PLAN = {'start_depth': 0.0, 'segments': [
+    {'depth': 2.0, 'move_time': 4.0, 'hold_time': 30.0,
+     'settle': {'tolerance': 0.05, 'time': 2.0}},
+    {'depth': 1.0, 'move_time': 2.0}]}
+
+
+def test_a_settle_hold_carries_its_rule_and_whether_it_settled():
+    trajectory = Trajectory(SETTLE_PLAN, LIMITS, start_time=100.0)
+    for now, phase in ((101.0, MOVING), (105.0, HOLDING)):
+        state = round_trip(cast_state(now, trajectory, plan=1, source='cast_plan'))
+        assert state['state'] == phase
+        assert (state['settle_tolerance'], state['settle_time'], state['settled']) == (
+            0.05, 2.0, False)
+    ended = trajectory.end_hold(107.0)  # settled: 27 s saved
+    state = round_trip(cast_state(106.5, ended, plan=1, source='cast_plan'))
+    assert state['settled'] and (state['hold_end'], state['plan_end']) == (107.0, 109.0)
+    # The next segment has no rule: the old fields, as before; a paused state has none.
+    assert 'settled' not in round_trip(cast_state(108.0, ended, plan=1))
+    assert 'settle_time' not in round_trip(cast_state(105.0, trajectory, plan=1,
+                                                      paused_depth=2.0))
+    assert len(cast_state_text(state)) < MAX_TEXT_LENGTH // 8
+
+
+@pytest.mark.parametrize('change, reason', [
+    ({'settled': 'yes'}, 'settled must be true or false'),
+    ({'settle_time': 0.0}, 'settle_time must be positive'),
+    ({'settle_tolerance': -1.0}, 'settle_tolerance must be positive'),
+    ({'settle_tolerance': float('nan')}, 'settle_tolerance must be finite'),
+    ({'settle_time': None}, 'settle_time must be a number'),
+])
+def test_malformed_settle_fields_are_refused(change, reason):
+    trajectory = Trajectory(SETTLE_PLAN, LIMITS, start_time=100.0)
+    text = json.dumps({**cast_state(105.0, trajectory, plan=1), **change})
+    with pytest.raises(ValueError, match=reason):
+        parse_cast_state(text)
+    state = cast_state(105.0, trajectory, plan=1)
+    del state['settled']
+    with pytest.raises(ValueError, match='come together'):
+        parse_cast_state(json.dumps(state))

@@ -44,7 +44,7 @@ def test_colcon_build_installs_executables_and_the_ament_index_marker(tmp_path):
     install = tmp_path / 'install' / 'tether_mpc'
     # Every console script setup.py declares (`name = module:function`).
     scripts = re.findall(r"'(\w+) = tether_mpc\.[\w.]+:\w+'", (ROOT / 'setup.py').read_text())
-    assert {'sim', 'buoy', 'stepper_pfm', 'shore_link', 'yardstick'} <= set(scripts)
+    assert {'sim', 'buoy', 'stepper_pfm', 'shore_link', 'yardstick', 'mission'} <= set(scripts)
     for name in scripts:
         installed = install / 'lib' / 'tether_mpc' / name
         assert installed.is_file() and os.access(installed, os.X_OK), name

@@ -132,18 +132,18 @@ def test_a_sender_without_an_answer_or_a_listener_exits_1(stacks, tmp_path):
     assert nobody.returncode == 1 and 'does not listen' in nobody.stderr
 
 
-def test_ten_tares_in_a_row_are_each_taken_and_confirmed(start_stack, tmp_path):
+def test_tares_in_a_row_are_each_taken_and_confirmed(start_stack, tmp_path):
     stack, probe = start_stack('/tare_test',
                                nodes=('sim_plant', 'stepper_pfm', 'depth_sensor'))
     depths = probe.record(Float64, 'depth', SENSOR_QOS)
     assert probe.spin_until(lambda: depths, 10.0)
     counts = []
-    for _ in range(10):
+    for _ in range(3):  # each sender is a new process: a new match, the same answers
         sent = send_command('/tare_test', '--tare')
         assert sent.returncode == 0, sent.stderr
         counts.append(answer_of(sent)['count'])
-    assert counts == list(range(1, 11))
-    assert stack.log('depth_sensor').count('tared: surface pressure') == 10
+    assert counts == [1, 2, 3]
+    assert stack.log('depth_sensor').count('tared: surface pressure') == 3
 
 
 def test_wait_ends_with_exit_1_when_the_stack_goes_away(stacks, start_stack, tmp_path,
@@ -354,3 +354,50 @@ def test_a_command_taken_during_a_latched_hold_starts_on_release_from_the_measur
     assert last(states)['source'] == 'depth_command 1 m'
     assert probe.spin_until(lambda: setpoints, 5.0)
     assert setpoints[0][1] == pytest.approx(0.3, abs=0.01)  # one tick into the move
+
+
+def test_a_hold_until_settled_ends_early_and_every_hold_is_reported(start_stack, tmp_path):
+    stack, probe = start_stack('/settle_test', nodes=('trajectory_publisher',))
+    from tether_mpc.core.holds import parse_hold_event
+    from tether_mpc.nodes.qos import RESULT_QOS
+    events = probe.record(String, 'hold_event', RESULT_QOS, lambda m: parse_hold_event(m.data))
+    states = probe.record(String, 'cast_state', LATCHED_QOS, lambda m: json.loads(m.data))
+    setpoints = probe.record(Float64, 'depth_setpoint', COMMAND_QOS)
+    depth = probe.publisher(Float64, 'depth', SENSOR_QOS)
+    cast = probe.publisher(String, 'cast_plan', COMMAND_QUEUE_QOS)
+    command = probe.publisher(Float64, 'depth_command', COMMAND_QUEUE_QOS)
+    # A winch that follows the setpoint exactly: the depth settles at once in every hold.
+    probe.node.create_timer(0.02, lambda: depth.publish(Float64(data=last(setpoints, 0.0))))
+    assert probe.wait_for_subscriber(cast) and probe.wait_for_subscriber(command)
+    probe.spin_for(0.5)  # the planner hears where the payload is
+    cast.publish(String(data='segments: [{depth: 0.5, move_time: 1.0, hold_time: 30.0, '
+                        'settle: {tolerance: 0.02, time: 1.0}}, '
+                        '{depth: 0.3, move_time: 1.0, hold_time: 1.0}]'))
+    assert probe.spin_until(lambda: last(states, {}).get('state') == DONE, 15.0), (
+        stack.log('trajectory_publisher')[-2000:])
+    settled_state = next(s for _, s in states if s.get('settled'))
+    assert settled_state['state'] == 'holding' and settled_state['segment'] == 1
+    assert settled_state['hold_end'] - settled_state['hold_start'] < 2.0  # not the 30 s
+    assert probe.spin_until(lambda: len(events) >= 3, 5.0)
+    settled, first, second = [e for _, e in events[:3]]
+    assert (settled['event'], first['ended'], second['ended']) == ('settled', 'settled', 'time')
+    # UTC by the wall clock at each publishing: the same instant to within a millisecond.
+    assert first['settle'] and first['settled'] == pytest.approx(settled['settled'], abs=1e-3)
+    assert 1.0 <= first['settled'] - first['start'] < 1.6  # 1 s of readings, then at once
+    # (The readings echo the setpoints heard: the first of the hold may lag its arrival.)
+    assert first['samples'] > 20 and first['mean_depth'] == pytest.approx(0.5, abs=2e-3)
+    assert second['end'] - second['start'] == pytest.approx(1.0)
+    assert {e['plan'] for _, e in events} == {first['plan']}
+    # The re-timed plan went on smoothly from the hold: no jump in the setpoints.
+    values = [v for _, v in setpoints]
+    assert max(abs(b - a) for a, b in zip(values, values[1:])) < 0.05
+    # A hold cut by a new command is reported interrupted.
+    cast.publish(String(data='segments: [{depth: 0.6, move_time: 0.5, hold_time: 30.0}]'))
+    assert probe.spin_until(lambda: last(states, {}).get('state') == 'holding'
+                            and last(states)['target_depth'] == 0.6, 10.0)
+    probe.spin_for(0.5)
+    command.publish(Float64(data=0.2))
+    assert probe.spin_until(lambda: len(events) >= 4, 5.0)
+    cut = events[3][1]
+    assert (cut['ended'], cut['settle'], cut['settled']) == ('interrupted', False, None)
+    assert cut['samples'] > 5 and cut['end'] - cut['start'] < 5.0

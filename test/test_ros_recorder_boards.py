@@ -12,10 +12,12 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""A recorder whose disk fills, and the boards' path, on the running stack (real processes)."""
+"""A recorder whose disk fills, one bag per cast, and the boards' path, on the running stack."""
 
 import json
 import re
+import shutil
+import subprocess
 import time
 
 from geometry_msgs.msg import Twist
@@ -24,6 +26,7 @@ import pytest
 from std_msgs.msg import Float64
 from std_msgs.msg import String
 from test_bags import small_disk  # noqa: F401 (a fixture)
+from tether_mpc.core.disk import day_folder
 from tether_mpc.core.ms5837 import crc4
 from tether_mpc.core.ms5837 import DepthConverter
 from tether_mpc.core.settings import WinchLimits
@@ -112,6 +115,104 @@ def test_a_recorder_whose_disk_fills_says_why_exits_3_and_the_winch_does_as_conf
     with open(next(bag.glob('*.mcap')), 'rb') as stream:
         count = sum(1 for _ in make_reader(stream).iter_messages())
     assert count == sum(len(v) for v in kept.values())
+
+
+@pytest.fixture
+def cast_disk(tmp_path):
+    """Mount a 3 MB filesystem (tmpfs) for a recorder's bags; skip where refused."""
+    folder = tmp_path / 'bags'
+    folder.mkdir()
+    mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=3m', 'tmpfs', str(folder)],
+                             capture_output=True)
+    if mounted.returncode != 0:
+        pytest.skip(f'cannot mount a small tmpfs here: {mounted.stderr.decode().strip()}')
+    yield folder
+    subprocess.run(['umount', '--lazy', str(folder)], check=True)
+
+
+SHORT_CAST = yaml.safe_dump({'segments': [{'depth': 0.2, 'move_time': 1.0, 'hold_time': 0.3},
+                                          {'depth': 0.0, 'move_time': 1.0}]})
+
+
+def test_one_bag_per_cast_in_day_folders_the_oldest_deleted_recording_paused_below_the_floor(
+        cast_disk, stacks, tmp_path):
+    root = cast_disk
+    for day in ('2020-01-01', '2020-01-02'):  # two old casts' bags, 0.2 MB each
+        (root / day / '000000-plan1').mkdir(parents=True)
+        (root / day / '000000-plan1' / 'old.mcap').write_bytes(b'x' * 200 * 1024)
+    stack = Stack(tmp_path / 'run', '/split', nodes=('trajectory_publisher', 'recorder'),
+                  sets=[f'recorder.output={root}', 'recorder.split=cast',
+                        'recorder.topics=cast_state depth_setpoint', 'recorder.cast_tail=0.5',
+                        'recorder.flush_period=0.2', 'recorder.max_total_size=0.25',
+                        'recorder.min_free_space=1.0', 'recorder.free_space_margin=0.5'])
+    stacks.append(stack)
+    probe = Probe('/split', 'split_probe')
+    stacks.append(probe)
+    states = probe.record(String, 'cast_state', LATCHED_QOS, lambda m: json.loads(m.data))
+    depth = probe.publisher(Float64, 'depth', SENSOR_QOS)
+    plans = probe.publisher(String, 'cast_plan', COMMAND_QOS)
+    assert probe.wait_for_subscriber(plans, 15.0)
+    log = lambda: stack.log('recorder')  # noqa: E731
+    assert probe.spin_until(lambda: 'recording 2 topic(s), one bag per cast' in log(), 10.0)
+    # At start the oldest bag went, to keep the 0.25 MB bound; the next one is within it.
+    assert not (root / '2020-01-01').exists() and (root / '2020-01-02' / '000000-plan1').exists()
+    assert re.search(r'deleted bag \S+/2020-01-01/000000-plan1 \(0\.195 MB\), the oldest', log())
+
+    def cast(plan):
+        """Send the short cast; return when it is done (plan ``plan``)."""
+        days = {day_folder(time.time())}
+        plans.publish(String(data=SHORT_CAST))
+        assert probe.spin_until(lambda: last(states, {}).get('plan') == plan and
+                                last(states)['state'] == 'done', 15.0), states[-3:]
+        return days | {day_folder(time.time())}
+
+    assert probe.spin_until(lambda: states, 10.0)
+    for _ in range(5):
+        depth.publish(Float64(data=0.0))  # where a plan starts from
+        probe.spin_for(0.05)
+    days = cast(1)
+    # Closed cast_tail after the cast ended; the bag of plan 1 holds that cast, and only it.
+    assert probe.spin_until(lambda: 'messages (cast ended, cast_tail 0.5 s)' in log(), 5.0), log()
+    first = [p for day in days for p in (root / day).glob('*-plan1')]
+    assert len(first) == 1 and re.fullmatch(r'\d{6}-plan1', first[0].name), first
+    recorded = read_bag(first[0])
+    cast_states = [json.loads(m.data) for _, m in recorded['/split/cast_state']]
+    assert {s['plan'] for s in cast_states} == {1}
+    assert [s['state'] for s in cast_states][-1] == 'done'
+    assert len(recorded['/split/depth_setpoint']) > 20
+    # Below the floor mid-cast: the bag is closed cleanly, readable; the next cast is not
+    # recorded; the planner goes on.
+    filler = root / 'filler'
+
+    def fill():
+        if list(root.glob('*/*-plan2')):
+            filler.write_bytes(b'\0' * int(shutil.disk_usage(root).free - 0.6 * 1024 * 1024))
+            return True
+    plans.publish(String(data=SHORT_CAST))
+    assert probe.spin_until(fill, 10.0)
+    assert probe.spin_until(lambda: 'messages (free space under min_free_space)' in log(), 5.0)
+    assert 'under min_free_space 1 MB; the winch goes on' in log()
+    second = next(root.glob('*/*-plan2'))
+    assert {json.loads(m.data)['plan'] for _, m in read_bag(second)['/split/cast_state']} \
+        == {2}
+    assert probe.spin_until(lambda: last(states)['plan'] == 2 and
+                            last(states)['state'] == 'done', 15.0)
+    cast(3)
+    assert probe.spin_until(lambda: 'plan 3 (cast_plan) NOT recorded: free space under '
+                            'min_free_space' in log(), 5.0), log()
+    assert not list(root.glob('*/*-plan3*'))
+    filler.unlink()
+    assert probe.spin_until(lambda: 'again: recording starts with the next cast' in log(), 5.0)
+    days = cast(4)
+    assert probe.spin_until(lambda: log().count('messages (cast ended') == 2, 5.0), log()
+    fourth = [p for day in days for p in (root / day).glob('*-plan4')]
+    assert len(fourth) == 1
+    assert {json.loads(m.data)['plan'] for _, m in read_bag(fourth[0])['/split/cast_state']} \
+        == {4}
+    assert first[0].exists()  # the bags of this test are within the bound
+    assert stack.processes['recorder'].poll() is None
+    assert stack.stop()['recorder'] == 0
+    assert 'recorder stopped: no bag open' in log() and 'Traceback' not in log()
 
 
 def _board_stack(stacks, tmp_path, node, board, sets=()):

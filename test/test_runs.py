@@ -38,6 +38,16 @@ def test_plan_times_are_put_on_the_records_clock_by_the_promptest_state():
     assert tracker.hold_intervals() == [pytest.approx((1e9 + 5.001, 1e9 + 8.001))]
 
 
+def test_a_hold_that_settles_early_keeps_only_its_new_end():
+    tracker = PlanTracker()
+    times = {'plan_start': 0.0, 'plan_end': 40.0, 'hold_start': 5.0, 'hold_end': 35.0,
+             'target_depth': 1.0}
+    tracker.update(_state('holding', 5.0, **times), 5.0)
+    # Settled at 8 s: the same hold republished with its end, and the plan's, 27 s earlier.
+    tracker.update(_state('holding', 8.0, **dict(times, hold_end=8.0, plan_end=13.0)), 8.0)
+    assert tracker.hold_intervals() == [(5.0, 8.0)]
+
+
 def test_live_records_on_the_planners_clock_need_no_shift():
     tracker = PlanTracker()
     tracker.update(_state('done', 5.0, plan_start=0.0, plan_end=5.0, hold_start=1.0,

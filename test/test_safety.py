@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from tether_mpc.core.safety import BOTTOM
 from tether_mpc.core.safety import CABLE
+from tether_mpc.core.safety import CABLE_UNKNOWN
 from tether_mpc.core.safety import check_depth
 from tether_mpc.core.safety import check_preview
 from tether_mpc.core.safety import contested_reason
@@ -235,3 +236,19 @@ def test_an_absurdly_long_preview_is_refused_and_a_good_one_passes():
         check_preview(np.ones(MAX_PREVIEW_LENGTH + 1), 0.05, ENVELOPE)
     values = check_preview([0.0, 5.0, 10.0], 0.05, ENVELOPE)
     assert values.tolist() == [0.0, 5.0, 10.0]
+
+
+def test_a_cable_out_not_known_holds_paying_out_only_and_the_limit_counts_from_the_new_base():
+    safety = guard(max_cable_out=6.0)
+    safety.applied(1000.0, 1.0)  # 0.5 m counted before the restart is taken
+    safety.set_cable_out(4.0, known=False)
+    assert safety.cable_out == pytest.approx(4.0)
+    safety.depth(0.0, 3.0)
+    assert safety.limit(0.0, 500.0) == (0.0, CABLE_UNKNOWN)
+    assert safety.holding == (CABLE_UNKNOWN,) and not safety.stopped
+    assert safety.limit(0.0, -500.0) == (-500.0, None)  # reeling in stays allowed
+    safety.set_cable_out(5.8)
+    assert safety.limit(0.0, 500.0) == (500.0, None)
+    safety.applied(500.0, 0.8)  # +0.2 m: past max_cable_out from the new count
+    assert safety.cable_out == pytest.approx(6.0)
+    assert safety.limit(0.1, 500.0) == (0.0, CABLE)

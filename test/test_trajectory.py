@@ -26,6 +26,7 @@ from tether_mpc.core.trajectory import CastPlanError
 from tether_mpc.core.trajectory import cubic_coefficients
 from tether_mpc.core.trajectory import DONE
 from tether_mpc.core.trajectory import HOLDING
+from tether_mpc.core.trajectory import MAX_SETTLE_TOLERANCE
 from tether_mpc.core.trajectory import minimum_move_time
 from tether_mpc.core.trajectory import move_plan
 from tether_mpc.core.trajectory import MOVING
@@ -191,13 +192,15 @@ def _runs_or_is_refused(plan):
 
 
 @pytest.mark.parametrize('key', ['start_depth', 'start_speed', 'segments', 'depth', 'move_time',
-                                 'hold_time'])
+                                 'hold_time', 'settle', 'tolerance', 'time'])
 def test_the_planner_runs_or_refuses_any_value_of_any_field(key):
     for value in HOSTILE:
         plan = {'start_depth': 1.0, 'segments': [{'depth': 2.0, 'move_time': 3.0,
                                                   'hold_time': 1.0}]}
         if key in plan:
             plan[key] = value
+        elif key in ('tolerance', 'time'):
+            plan['segments'][0]['settle'] = dict({'tolerance': 0.05, 'time': 0.5}, **{key: value})
         else:
             plan['segments'][0][key] = value
         for depth in HOSTILE_FLOATS:
@@ -267,3 +270,87 @@ def test_the_remaining_plan_continues_from_the_current_segment():
     # What is left runs as a plan of its own from where the payload is.
     resumed = Trajectory(dict(rest, start_depth=1.9), LIMITS)
     assert resumed.final_depth == 0.0
+
+
+SETTLE_PLAN = {'start_depth': 0.0, 'segments': [
+    {'depth': 2.0, 'move_time': 10.0, 'hold_time': 30.0,
+     'settle': {'tolerance': 0.05, 'time': 5.0}},
+    {'depth': 1.0, 'move_time': 6.0, 'hold_time': 4.0},
+    {'depth': 0.0, 'move_time': 8.0, 'hold_time': 10.0, 'settle': {'tolerance': 0.1, 'time': 2}}]}
+
+
+def _without_settle(plan):
+    return dict(plan, segments=[{k: v for k, v in s.items() if k != 'settle'}
+                                for s in plan['segments']])
+
+
+def test_a_settle_plan_runs_as_its_maximum_until_a_hold_is_ended():
+    settle = Trajectory(SETTLE_PLAN, LIMITS)
+    plain = Trajectory(_without_settle(SETTLE_PLAN), LIMITS)
+    times = np.linspace(-1.0, 70.0, 7101)
+    assert np.array_equal(settle.setpoint(times), plain.setpoint(times))  # bit for bit
+    assert np.array_equal(settle.hold_mask(times), plain.hold_mask(times))
+    assert settle.segments[0].settle == (0.05, 5.0) and settle.segments[1].settle is None
+    assert settle.segments[2].settle == (0.1, 2.0)
+
+
+def test_ending_a_settled_hold_re_times_the_rest_of_the_plan():
+    trajectory = Trajectory(SETTLE_PLAN, LIMITS)
+    ended = trajectory.end_hold(16.0)  # 6 s into the 30 s hold: 24 s saved
+    assert trajectory.duration == 68.0 and ended.duration == 44.0  # the original is kept
+    first = ended.segments[0]
+    assert first.hold_start == 10.0 and first.end_time == 16.0 and first.settled
+    assert not ended.segments[1].settled
+    assert ended.phase(15.9) == (HOLDING, 1) and ended.phase(16.0) == (MOVING, 2)
+    later = np.linspace(16.0, 44.0, 2801)
+    assert ended.setpoint(later) == pytest.approx(trajectory.setpoint(later + 24.0), abs=1e-12)
+    assert np.array_equal(ended.setpoint(np.linspace(0.0, 16.0, 1601)),
+                          trajectory.setpoint(np.linspace(0.0, 16.0, 1601)))
+    assert ended.hold_mask([12.0, 16.5, 23.0])[[0, 2]].all()
+    with pytest.raises(ValueError, match='no hold is under way'):
+        trajectory.end_hold(5.0)
+
+
+def test_the_remaining_plan_carries_the_settle_rule_on():
+    trajectory = Trajectory(SETTLE_PLAN, LIMITS)
+    moving = trajectory.remaining_plan(4.0)['segments']
+    assert moving[0] == {'depth': 2.0, 'hold_time': 30.0,
+                         'settle': {'tolerance': 0.05, 'time': 5.0}}
+    assert 'settle' not in moving[1]
+    assert moving[2]['settle'] == {'tolerance': 0.1, 'time': 2.0}
+    holding = trajectory.remaining_plan(20.0)['segments'][0]
+    assert holding['hold_time'] == pytest.approx(20.0) and holding['settle']['time'] == 5.0
+    # Less of the hold left than its settle time: it runs out, as it would have.
+    assert 'settle' not in trajectory.remaining_plan(37.0)['segments'][0]
+    assert Trajectory(dict(trajectory.remaining_plan(20.0), start_depth=2.0),
+                      LIMITS).segments[0].settle == (0.05, 5.0)
+
+
+@pytest.mark.parametrize('segment, message', [
+    ({'depth': 1.0, 'settle': {'tolerance': 0.1, 'time': 1.0}}, 'segment 1: settle needs a '
+     'hold_time above 0 s'),
+    ({'depth': 1.0, 'hold_time': 5.0, 'settle': 0.1}, 'segment 1: settle: must be a mapping '
+     'with tolerance, time'),
+    ({'depth': 1.0, 'hold_time': 5.0, 'settle': None}, 'segment 1: settle: must be a mapping'),
+    ({'depth': 1.0, 'hold_time': 5.0, 'settle': {'time': 1.0}}, 'segment 1: settle: tolerance '
+     'is missing'),
+    ({'depth': 1.0, 'hold_time': 5.0, 'settle': {'tolerance': 0.1}}, 'settle: time is missing'),
+    ({'depth': 1.0, 'hold_time': 5.0, 'settle': {'tolerance': 0.1, 'time': 1.0, 'x': 1}},
+     'segment 1: settle: unknown key(s) x'),
+    ({'depth': 1.0, 'hold_time': 5.0, 'settle': {'tolerance': 0.0, 'time': 1.0}},
+     'tolerance 0 m must be above 0'),
+    ({'depth': 1.0, 'hold_time': 5.0, 'settle': {'tolerance': MAX_SETTLE_TOLERANCE + 1,
+                                                 'time': 1.0}}, 'and at most 10 m'),
+    ({'depth': 1.0, 'hold_time': 5.0, 'settle': {'tolerance': 'x', 'time': 1.0}},
+     'segment 1: settle: tolerance: expected a number'),
+    ({'depth': 1.0, 'hold_time': 5.0, 'settle': {'tolerance': 0.1, 'time': math.nan}},
+     'settle: time: must be finite'),
+    ({'depth': 1.0, 'hold_time': 5.0, 'settle': {'tolerance': 0.1, 'time': 0.0}},
+     'settle: time must be positive'),
+    ({'depth': 1.0, 'hold_time': 5.0, 'settle': {'tolerance': 0.1, 'time': 6.0}},
+     'time 6 s is longer than hold_time 5 s, so it could never settle'),
+])
+def test_a_bad_settle_rule_is_refused_naming_the_segment(segment, message):
+    with pytest.raises(CastPlanError) as error:
+        Trajectory({'segments': [segment]}, LIMITS)
+    assert message in str(error.value)

@@ -22,6 +22,7 @@ from tether_mpc.core.node_settings import NODE_SETTINGS
 from tether_mpc.core.safety import BOARD
 from tether_mpc.core.safety import BOTTOM
 from tether_mpc.core.safety import CABLE
+from tether_mpc.core.safety import CABLE_UNKNOWN
 from tether_mpc.core.safety import NO_DEPTH
 from tether_mpc.core.safety import OPERATOR
 from tether_mpc.core.safety import OVERRUN
@@ -145,3 +146,24 @@ def test_run_time_changes_go_through_retune_and_settings_build_the_driver():
     assert winch.watchdog.timeout == 2.0 and winch.guard.settings.depth_timeout == 5.0
     winch.read_depth(1.0, 100.0)
     assert winch.step(100.0, 4.0) == pytest.approx(100.0)  # depth 4 s old is fresh enough now
+
+
+def test_a_restored_state_gives_the_count_its_latches_and_holds_paying_out_while_unknown():
+    winch = driver()
+    winch.restore(7.25, known=True, latches=(OPERATOR, BOARD))
+    assert winch.cable_out == 7.25 and winch.cable_known
+    assert follow(winch, 0.2, -500.0)[-1] == 0.0 and winch.holding[:2] == (OPERATOR, BOARD)
+    assert winch.operator_stop(False) == [OPERATOR, BOARD]
+    winch.restore(3.0, known=False)
+    assert not winch.cable_known
+    assert set(follow(winch, 0.5, 800.0, depth=3.0)) == {0.0}
+    assert winch.holding == (CABLE_UNKNOWN,) and winch.cable_out == 3.0
+    up = follow(winch, 0.5, -800.0, depth=3.0)
+    assert up[-1] == -800.0 and winch.cable_out < 3.0  # reeling in counts down
+    winch.restore(0.05)
+    assert follow(winch, 0.5, 800.0, depth=0.05)[-1] == 800.0
+
+
+def test_a_driver_never_restored_keeps_its_count_known():
+    winch = driver()
+    assert winch.cable_known and follow(winch, 0.5, 800.0)[-1] == 800.0

@@ -3,9 +3,13 @@
 # optional inputs: STACK_RECORD (1: run the recorder, default), STACK_MONITOR (1: cast_monitor
 # listens too), STACK_EMULATE (1: the firmware emulator's boards instead of sim_plant),
 # STACK_ONE_PROCESS (1: the nodes in one `buoy` process, one executor, logs in logs/buoy.log),
-# STACK_BAG (the recording's folder). stack_prepare sets STACK_NODES (the nodes to start, from
-# tether_mpc.stack.NODES: the one list, kept in Python); a caller may trim it after. Functions
-# return non-zero on failure; none exits.
+# STACK_BAG (the recording's folder), STACK_SPLIT (cast: one bag per cast, STACK_BAG their root,
+# kept from run to run), STACK_MISSION (1: the mission node too, its own process, with
+# STACK_MISSION_FILE, may be empty, and STACK_DATA_DIR), STACK_STATE_DIR (the shared state_dir;
+# empty: nothing kept), STACK_LOG_STDOUT (1: each process's output to this script's output, the
+# journal under systemd, instead of STACK_OUT/logs). stack_prepare sets STACK_NODES (the nodes
+# to start, from tether_mpc.stack.NODES: the one list, kept in Python); a caller may trim it
+# after. Functions return non-zero on failure; none exits.
 # shellcheck shell=bash
 
 declare -A STACK_PIDS=()
@@ -35,6 +39,12 @@ stack_out_folder() {
     STACK_OUT="$(cd "$STACK_OUT" && pwd)"
 }
 
+# stack_yaml_text TEXT: TEXT as a YAML single-quoted string (a --set value that stays text).
+stack_yaml_text() {
+    local quote="'"
+    echo "'${1//$quote/$quote$quote}'"
+}
+
 # stack_prepare ARGS...: check and write STACK_OUT/params.yaml (python -m tether_mpc.tools.prepare
 # arguments, after STACK_ARGS); sets STACK_DURATION (the cast's length, s) and STACK_BAG (default
 # STACK_OUT/bag). Returns 2 on bad input (1 when the executables cannot be had), before
@@ -48,6 +58,19 @@ stack_prepare() {
     # The cast starts once the controller, the recorder and the monitor listen (as many as run).
     local listeners=$(( 1 + ${STACK_RECORD:-1} + ${STACK_MONITOR:-0} ))
     STACK_BAG="${STACK_BAG:-$STACK_OUT/bag}"
+    local kept=()
+    if [ "${STACK_SPLIT:-none}" = cast ]; then
+        kept+=(--set recorder.split=cast)
+    fi
+    if [ -n "${STACK_STATE_DIR:-}" ]; then
+        mkdir -p "$STACK_STATE_DIR" || return 2
+        kept+=(--set "/**.state_dir=$(stack_yaml_text "$STACK_STATE_DIR")")
+    fi
+    if [ "${STACK_MISSION:-0}" = 1 ]; then
+        [ -z "${STACK_DATA_DIR:-}" ] || mkdir -p "$STACK_DATA_DIR" || return 2
+        kept+=(--set "mission.mission_file=$(stack_yaml_text "${STACK_MISSION_FILE:-}")"
+               --set "mission.data_dir=$(stack_yaml_text "${STACK_DATA_DIR:-}")")
+    fi
     # Through the parameter file: a -p on the command line does not override a node's own
     # section of a --params-file.
     local boards=()
@@ -60,7 +83,10 @@ stack_prepare() {
     fi
     STACK_DURATION="$("$TETHER_PY" -m tether_mpc.tools.prepare --out "$STACK_OUT" "${STACK_ARGS[@]}" "$@" \
         --set "trajectory_publisher.wait_for_subscribers=$listeners" \
-        --set "recorder.output=$STACK_BAG" "${boards[@]}")" || return 2
+        --set "recorder.output=$STACK_BAG" "${kept[@]}" "${boards[@]}")" || return 2
+    if [ "${STACK_MISSION:-0}" = 1 ] && [ -n "${STACK_MISSION_FILE:-}" ]; then
+        stack_check_mission "$STACK_MISSION_FILE" || return 2
+    fi
     STACK_ROS_ARGS=(--ros-args --params-file "$STACK_OUT/params.yaml")
     if [ -n "${STACK_NAMESPACE:-}" ]; then
         STACK_ROS_ARGS+=(-r "__ns:=/${STACK_NAMESPACE#/}")
@@ -72,9 +98,29 @@ stack_prepare() {
 # stops the nodes in a safe order.
 stack_spawn() {
     local name="$1"; shift
-    : >"$STACK_OUT/logs/$name.log"  # there before anyone follows it
-    setsid "$@" >>"$STACK_OUT/logs/$name.log" 2>&1 &
+    if [ "${STACK_LOG_STDOUT:-0}" = 1 ]; then
+        setsid "$@" 2>&1 &
+    else
+        : >"$STACK_OUT/logs/$name.log"  # there before anyone follows it
+        setsid "$@" >>"$STACK_OUT/logs/$name.log" 2>&1 &
+    fi
     STACK_PIDS[$name]=$!
+}
+
+# stack_check_mission FILE: check a mission file as the mission node will (with the run's
+# parameters in STACK_OUT/params.yaml); say why and return 2 when it is refused.
+stack_check_mission() {
+    "$TETHER_PY" - "$1" "$STACK_OUT/params.yaml" <<'PY' || return 2
+import sys
+from tether_mpc.core.mission import MissionError
+from tether_mpc.io.missions import load_mission
+from tether_mpc.io.params import collect_parameters
+from tether_mpc.io.params import node_settings
+try:
+    load_mission(sys.argv[1], node_settings(collect_parameters([sys.argv[2]]), 'mission'))
+except (MissionError, ValueError) as error:
+    sys.exit(f'error: {error}')
+PY
 }
 
 # stack_start NAME [ARGS...]: start this package's executable NAME.
@@ -92,7 +138,8 @@ stack_start_nodes() {
     echo "ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE" \
         "namespace=/${STACK_NAMESPACE#/} logs in $STACK_OUT/logs"
     if [ "${STACK_RECORD:-1}" = 1 ]; then
-        rm -rf "$STACK_BAG"
+        # One bag per cast: the root keeps the bags of earlier runs (the size bound prunes it).
+        [ "${STACK_SPLIT:-none}" = cast ] || rm -rf "$STACK_BAG"
         stack_start recorder "${STACK_ROS_ARGS[@]}"
         sleep 0.5  # the recorder's subscriptions exist before the first message is sent
     fi
@@ -107,11 +154,19 @@ stack_start_nodes() {
         local options=()
         [[ " ${STACK_NODES[*]} " == *" sim_plant "* ]] || options=(--no-sim-plant)
         stack_start buoy "${options[@]}" "${STACK_ROS_ARGS[@]}"
+        stack_start_mission
         return
     fi
     for name in "${STACK_NODES[@]}"; do
         [ -n "$name" ] && stack_start "$name" "${STACK_ROS_ARGS[@]}"
     done
+    stack_start_mission
+}
+
+# stack_start_mission: the mission node, after the nodes it commands (if STACK_MISSION=1).
+stack_start_mission() {
+    [ "${STACK_MISSION:-0}" = 1 ] || return 0
+    stack_start mission "${STACK_ROS_ARGS[@]}"
 }
 
 # stack_alive NAME: true while any process of NAME's process group runs (a launcher's child
@@ -235,7 +290,7 @@ stack_watch() {
 # stack_report_failures: print the log head of any node that failed; false if one did.
 stack_report_failures() {
     local name failed=0
-    for name in "${STACK_NODES[@]}" buoy recorder; do
+    for name in "${STACK_NODES[@]}" buoy recorder mission; do
         [ -n "$name" ] || continue
         if grep -q "FATAL\|Traceback" "$STACK_OUT/logs/$name.log" 2>/dev/null; then
             echo "$name failed: see $STACK_OUT/logs/$name.log" >&2

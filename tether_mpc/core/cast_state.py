@@ -27,6 +27,10 @@ the plan, text) and ``time`` (s, when the state was published).
 - ``moving``, ``holding``, ``done``: also ``target_depth`` (m, the current segment's depth),
   ``hold_start`` and ``hold_end`` (s, the current segment's hold) and ``plan_start`` and
   ``plan_end`` (s).
+- ``moving``, ``holding``, ``done`` of a segment whose hold is "until settled": also
+  ``settle_tolerance`` (m), ``settle_time`` (s) and ``settled`` (true once the hold has
+  settled and was ended early; ``hold_end`` and ``plan_end`` are then the re-timed ones).
+  Messages without them (older planners, other segments) are read as before.
 - ``paused``: a latched safety hold stopped the plan; the setpoint stays at ``target_depth``
   (m, where the payload was) until the hold is released, then the rest of the plan is started
   again from there as a new plan. The interrupted plan's times no longer apply, so none are
@@ -53,6 +57,7 @@ STATES = (WAITING, MOVING, HOLDING, DONE, PAUSED)
 MAX_TEXT_LENGTH = 4096
 MAX_SOURCE_LENGTH = 200
 PLAN_TIMES = ('plan_start', 'hold_start', 'hold_end', 'plan_end')
+SETTLE_FIELDS = ('settle_tolerance', 'settle_time', 'settled')
 _COUNTS = ('plan', 'segment', 'segments')
 _NUMBERS_FOR = {
     WAITING: (),
@@ -97,11 +102,16 @@ def cast_state(now, trajectory=None, plan=0, source='', paused_depth=None):
                 'target_depth': float(paused_depth), 'time': float(now)}
     phase, segment = trajectory.phase(now)
     current = trajectory.segments[max(segment, 1) - 1]
-    return {'state': phase, 'segment': segment, 'segments': count, 'plan': int(plan),
-            'source': str(source)[:MAX_SOURCE_LENGTH], 'target_depth': float(current.depth),
-            'hold_start': float(current.hold_start), 'hold_end': float(current.end_time),
-            'plan_start': float(trajectory.start_time), 'plan_end': float(trajectory.end_time),
-            'time': float(now)}
+    state = {'state': phase, 'segment': segment, 'segments': count, 'plan': int(plan),
+             'source': str(source)[:MAX_SOURCE_LENGTH], 'target_depth': float(current.depth),
+             'hold_start': float(current.hold_start), 'hold_end': float(current.end_time),
+             'plan_start': float(trajectory.start_time), 'plan_end': float(trajectory.end_time),
+             'time': float(now)}
+    if current.settle is not None:
+        tolerance, seconds = current.settle
+        state.update(settle_tolerance=float(tolerance), settle_time=float(seconds),
+                     settled=bool(current.settled))
+    return state
 
 
 def cast_state_text(state):
@@ -174,4 +184,22 @@ def parse_cast_state(text):
         times = [result[field] for field in PLAN_TIMES]
         if times != sorted(times):
             raise ValueError('plan_start <= hold_start <= hold_end <= plan_end does not hold')
+        _check_settle(state, result)
     return result
+
+
+def _check_settle(state, result):
+    """Add the settle fields of ``state`` to ``result``: all three, or none."""
+    given = [field in state for field in SETTLE_FIELDS]
+    if not any(given):
+        return
+    if not all(given):
+        raise ValueError(f'{", ".join(SETTLE_FIELDS)} come together or not at all')
+    for field in ('settle_tolerance', 'settle_time'):
+        value = _finite(state, field)
+        if not value > 0.0:
+            raise ValueError(f'{field} must be positive, got {value!r}')
+        result[field] = value
+    if not isinstance(state['settled'], bool):
+        raise ValueError(f'settled must be true or false, got {state["settled"]!r:.40}')
+    result['settled'] = state['settled']

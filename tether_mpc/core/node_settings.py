@@ -26,8 +26,10 @@ from dataclasses import dataclass
 from .dmc import DmcSettings
 from .gain_estimator import GainSettings
 from .heave import HeaveSettings
+from .mission import MissionSettings
 from .ms5837 import DepthSettings
 from .plant import PlantSettings
+from .restart import RestartSettings
 from .safety import SafetySettings
 from .sea import ImuSettings
 from .sea import SeaSettings
@@ -90,7 +92,8 @@ class PlantNodeSettings(Settings):
 class RecorderSettings(Settings):
     """What the recorder writes, where, and how often it makes the bag safe."""
 
-    output: str = setting('', '', 'Bag folder to create; empty: bags/<date-time> here')
+    output: str = setting('', '', 'Bag folder to create; empty: bags/<date-time> here (split '
+                          'cast: the root folder of the day folders; empty: bags)')
     storage: str = setting('mcap', '', 'Bag storage', choices=('mcap', 'sqlite3'))
     topics: str = setting(
         '', '', 'Topics to record, separated by spaces or commas, relative to the namespace; '
@@ -103,6 +106,25 @@ class RecorderSettings(Settings):
         'status 3, the bag kept as its last flush: continue (the winch goes on unrecorded) or '
         'stop (it first sends winch/stop true, the operator-stop latch)',
         choices=('continue', 'stop'))
+    split: str = setting(
+        'none', '', 'none: one bag, output; cast: one bag per cast, '
+        'output/<YYYY-MM-DD>/<HHMMSS>-plan<N> (UTC), a new bag when cast_state shows a new '
+        'plan (a resumed one stays in the bag of its cast), output a root folder (empty: bags)',
+        choices=('none', 'cast'))
+    cast_tail: float = setting(
+        30.0, 's', 'With split cast: how long the bag of a cast goes on after the cast is done; '
+        'then nothing is recorded until the next cast', low=0.0, high=86400.0)
+    max_total_size: float = setting(
+        0.0, 'MB', 'With split cast: bound on the bags under output; at start and after a bag '
+        'closes the oldest are deleted first, never the one being written; 0: no bound',
+        low=0.0, high=1.0e8)
+    min_free_space: float = setting(
+        100.0, 'MB', 'With split cast: below this much free space on the disk of output the '
+        'bag is closed and nothing is recorded (the winch goes on); 0: no floor',
+        low=0.0, high=1.0e8)
+    free_space_margin: float = setting(
+        50.0, 'MB', 'With split cast: recording starts again, with the next cast, once the free '
+        'space is this much above min_free_space', low=0.0, high=1.0e8)
 
 
 @dataclass(frozen=True)
@@ -193,7 +215,7 @@ class ShoreLinkSettings(Settings):
 NODE_SETTINGS = {
     'depth_sensor': (DepthSettings, SensorCheckSettings, SerialSettings, StateSettings),
     'trajectory_publisher': (TrajectorySettings, PublisherSettings, DepthEnvelope, WinchLimits,
-                             StateSettings),
+                             StateSettings, RestartSettings),
     'dmc_controller': (DmcSettings, GainSettings, HeaveSettings, ControllerSupervision,
                        DepthEnvelope, WinchLimits),
     'stepper_pfm': (StepperSettings, SafetySettings, SerialSettings, DepthEnvelope,
@@ -204,6 +226,7 @@ NODE_SETTINGS = {
     'player': (PlayerSettings,),
     'shore_link': (MqttSettings, ShoreLinkSettings, DepthEnvelope, WinchLimits,
                    TrajectorySettings),
+    'mission': (MissionSettings, DepthEnvelope, WinchLimits, TrajectorySettings, StateSettings),
 }
 # The settings several nodes share: a parameter file holds them once, in its /** section.
 SHARED_SETTINGS = (WinchLimits, DepthEnvelope, StateSettings)

@@ -19,7 +19,8 @@ The winch's safety layer: the last word on every pulse rate before it reaches th
 in this order: an operator stop (latched until released), a stall or slack (pulses sent
 while the depth does not follow; latched), a move that overran its plan (latched), an input
 that more than one publisher sends (until only one does), the cable paid out at its limit
-(counted from the pulses, so no wrong depth can move it; no paying out), a depth reading that
+(counted from the pulses, so no wrong depth can move it; no paying out), a cable out not known
+after a restart (no paying out until the payload is seen at the surface), a depth reading that
 is missing or stale (until it returns), and the depth envelope (no reeling in above
 ``surface_margin``, no paying out below ``max_depth``). Latched stops are released by the
 operator; the others end by themselves when the cause is gone.
@@ -41,6 +42,7 @@ NO_DEPTH = 'no depth'
 SURFACE = 'at the surface margin'
 BOTTOM = 'at the maximum depth'
 CABLE = 'at the cable-out limit'
+CABLE_UNKNOWN = 'cable out unknown'  # after a restart: no paying out until seen at the surface
 BOARD = 'stepper board disagrees'  # it reports a rate other than the one commanded
 # Depths no pressure reading can give: above the surface by more than a vacuum's worth of
 # water (12 m at the settings' extremes), or deeper than the deepest ocean.
@@ -173,6 +175,7 @@ class SafetyGuard:
         self._window = []           # (time, depth, pulses sent so far)
         self._pulses = 0.0
         self._target = None         # (target depth, planned arrival time)
+        self.cable_known = True     # False after a restart that could not trust the count
 
     @property
     def latched(self):
@@ -197,6 +200,16 @@ class SafetyGuard:
     def retune(self, settings):
         """Take new :class:`SafetySettings` while running."""
         self.settings = settings
+
+    def set_cable_out(self, cable_out, known=True):
+        """
+        Count the cable out from ``cable_out`` (m) now; ``known`` False holds paying out.
+
+        The pulses already counted are kept (the stall window compares them), so only the
+        starting point moves.
+        """
+        self.initial_cable_out = float(cable_out) - self._pulses * self.cable_per_pulse
+        self.cable_known = bool(known)
 
     def operator_stop(self, stop):
         """
@@ -254,6 +267,8 @@ class SafetyGuard:
 
     def _holds(self, now, rate):
         holds = [] if self.contested is None else [self.contested]
+        if rate > 0.0 and not self.cable_known:
+            holds.append(CABLE_UNKNOWN)
         if rate > 0.0 and self.cable_out >= self.max_cable_out:
             holds.append(CABLE)
         if self._depth is None or now - self._depth[0] > self.settings.depth_timeout:

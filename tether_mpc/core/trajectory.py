@@ -19,9 +19,16 @@ A cast plan is a start depth and a list of segments; each segment moves to a tar
 ``move_time`` seconds with zero speed at both ends, then holds there for ``hold_time`` seconds.
 Depth is in metres, positive down. A plan may also start in motion (``start_speed``), so that a
 new target given in the middle of a move continues smoothly from the setpoint's speed.
+
+A hold may be "until settled" (``settle: {tolerance: m, time: s}``): it ends as soon as the
+measured depth has stayed within ``tolerance`` of the segment's depth for ``time`` seconds,
+and at the latest when ``hold_time`` (then its maximum) runs out. The planner, which hears the
+depth, ends it with :meth:`Trajectory.end_hold`; without a depth (the offline simulator) every
+hold runs to its maximum.
 """
 
 from dataclasses import dataclass
+from dataclasses import replace
 import math
 
 import numpy as np
@@ -40,7 +47,9 @@ MOVING = 'moving'
 HOLDING = 'holding'
 DONE = 'done'
 
-SEGMENT_KEYS = ('depth', 'move_time', 'hold_time')
+SEGMENT_KEYS = ('depth', 'move_time', 'hold_time', 'settle')
+SETTLE_KEYS = ('tolerance', 'time')
+MAX_SETTLE_TOLERANCE = 10.0  # m: a settle tolerance, at most
 PLAN_KEYS = ('start_depth', 'start_speed', 'segments')
 
 # Limits of a cast plan, so that no plan can stall the planner or the tools that read it.
@@ -142,6 +151,8 @@ class Segment:
     hold_time: float
     start_time: float
     start_speed: float = 0.0
+    settle: tuple = None  # (tolerance m, time s) of a hold "until settled", or None
+    settled: bool = False  # the hold was ended early by :meth:`Trajectory.end_hold`
 
     @property
     def coefficients(self):
@@ -186,6 +197,31 @@ def _check_mapping(where, value, keys):
                             f'(allowed: {", ".join(keys)})')
 
 
+def _check_settle(where, raw, hold_time):
+    """Return ``(tolerance, time)`` of a segment's ``settle`` rule, or None without one."""
+    if 'settle' not in raw:
+        return None
+    rule = raw['settle']
+    _check_mapping(f'{where}: settle', rule, SETTLE_KEYS)
+    for key in SETTLE_KEYS:
+        if key not in rule:
+            raise CastPlanError(f'{where}: settle: {key} is missing')
+    tolerance = _number(f'{where}: settle', 'tolerance', rule['tolerance'])
+    if not 0.0 < tolerance <= MAX_SETTLE_TOLERANCE:
+        raise CastPlanError(f'{where}: settle: tolerance {tolerance:g} m must be above 0 and at '
+                            f'most {MAX_SETTLE_TOLERANCE:g} m')
+    seconds = _number(f'{where}: settle', 'time', rule['time'])
+    if not seconds > 0.0:
+        raise CastPlanError(f'{where}: settle: time must be positive, got {seconds:g} s')
+    if not hold_time > 0.0:
+        raise CastPlanError(f'{where}: settle needs a hold_time above 0 s (the longest the hold '
+                            'may last)')
+    if seconds > hold_time:
+        raise CastPlanError(f'{where}: settle: time {seconds:g} s is longer than hold_time '
+                            f'{hold_time:g} s, so it could never settle')
+    return (tolerance, seconds)
+
+
 def _check_depth(where, key, depth, max_depth):
     if depth < 0.0:
         raise CastPlanError(f'{where}: {key} {depth} m is above the surface (depth is positive '
@@ -204,7 +240,8 @@ class Trajectory:
         ``{'start_depth': m, 'segments': [{'depth': m, 'move_time': s, 'hold_time': s}, ...]}``;
         ``move_time`` is optional (the shortest within the limits is used), ``hold_time``
         defaults to 0. ``start_speed`` (m/s, positive down, default 0) starts the first move
-        in motion.
+        in motion. A segment's ``settle: {tolerance: m, time: s}`` makes its hold one "until
+        settled", ``hold_time`` (> 0) its maximum (see the module's description).
     limits : WinchLimits
         Motor limits, from which the speed and acceleration of auto-timed moves follow.
     settings : TrajectorySettings, optional
@@ -227,6 +264,9 @@ class Trajectory:
         self.limits = limits
         self.start_time = float(start_time)
         self.segments = tuple(self._resolve(plan))
+        self._columns()
+
+    def _columns(self):
         # Per-segment columns, built once: setpoint() runs every control step.
         self._starts = np.array([s.start_time for s in self.segments])
         self._to = np.array([s.depth for s in self.segments])
@@ -285,9 +325,10 @@ class Trajectory:
             if hold_time < 0.0:
                 raise CastPlanError(f'{where}: hold_time must not be negative, got {hold_time} s')
             _check_duration(where, 'hold_time', hold_time)
+            settle = _check_settle(where, raw, hold_time)
             if t + move_time + hold_time - self.start_time > MAX_DURATION:
                 raise CastPlanError(f'{where}: the plan would last more than {MAX_DURATION:g} s')
-            segment = Segment(depth, target, move_time, hold_time, t, speed)
+            segment = Segment(depth, target, move_time, hold_time, t, speed, settle)
             if speed and move_time > 0.0:
                 # Turning round from a speed overshoots: it must stay inside the depth range.
                 low, high = _cubic_extremes(segment.coefficients, move_time)
@@ -391,7 +432,9 @@ class Trajectory:
 
         The current segment on: its hold shortened by what has passed (none left once done);
         an interrupted move gets no ``move_time``, so it is timed afresh from the limits (the
-        payload resumes from rest, wherever it is). Used to continue after a safety hold.
+        payload resumes from rest, wherever it is). Used to continue after a safety hold. Each
+        segment keeps its ``settle`` rule; the current hold keeps it only while more than its
+        settle time is left (else it runs out, as it would have).
         """
         phase, number = self.phase(t)
         index = min(max(number, 1), len(self.segments)) - 1
@@ -402,9 +445,55 @@ class Trajectory:
             hold = 0.0
         else:
             hold = current.hold_time
-        rest = [{'depth': s.depth, 'move_time': s.move_time, 'hold_time': s.hold_time}
+        rest = [_with_settle({'depth': s.depth, 'move_time': s.move_time,
+                              'hold_time': s.hold_time}, s)
                 for s in self.segments[index + 1:]]
-        return {'segments': [{'depth': current.depth, 'hold_time': hold}] + rest}
+        first = {'depth': current.depth, 'hold_time': hold}
+        if phase != DONE and hold > 0.0:  # the settle rule goes on while hold time is left
+            first = _with_settle(first, current, hold)
+        return {'segments': [first] + rest}
+
+    def end_hold(self, t):
+        """
+        Return this plan with the hold under way ended at ``t``: the rest of it re-timed.
+
+        For a hold "until settled" that has settled. The segments after it start earlier by
+        the hold time saved, unchanged otherwise; the plan's start, the current segment's move
+        and its ``hold_start`` stay as they were.
+
+        Parameters
+        ----------
+        t : float
+            Time the hold is to end, s; within the hold under way.
+
+        Returns
+        -------
+        Trajectory
+            A new trajectory (this one is left as it was).
+
+        Raises
+        ------
+        ValueError
+            If no hold is under way at ``t``.
+
+        """
+        phase, number = self.phase(t)
+        if phase != HOLDING:
+            raise ValueError(f'no hold is under way at {t:g} s')
+        index = number - 1
+        current = self.segments[index]
+        kept = min(max(t - current.hold_start, 0.0), current.hold_time)
+        saved = current.hold_time - kept
+        segments = list(self.segments)
+        segments[index] = replace(current, hold_time=kept, settled=True)
+        for later in range(index + 1, len(segments)):
+            segments[later] = replace(segments[later],
+                                      start_time=segments[later].start_time - saved)
+        trajectory = object.__new__(Trajectory)
+        trajectory.__dict__.update(self.__dict__)
+        trajectory.segments = tuple(segments)
+        trajectory._columns()
+        return trajectory
 
     def hold_mask(self, t):
         """Boolean array: True where ``t`` lies inside a hold (a move's end to its hold's end)."""
@@ -414,6 +503,16 @@ class Trajectory:
             if segment.hold_time > 0.0:
                 mask |= (times >= segment.hold_start) & (times < segment.end_time)
         return mask
+
+
+def _with_settle(segment, resolved, hold=None):
+    """Return the plan ``segment`` dict with the ``settle`` rule of ``resolved``, if it has one."""
+    if resolved.settle is None:
+        return segment
+    tolerance, seconds = resolved.settle
+    if hold is not None and seconds > hold:
+        return segment  # too little of the hold is left to settle in: it runs out, as it would
+    return dict(segment, settle={'tolerance': tolerance, 'time': seconds})
 
 
 def resample_preview(values, spacing, offset, period, count):
@@ -526,6 +625,6 @@ def plan_from(plan, depth, depth_rate=0.0):
 __all__ = ['CastPlanError', 'SettingsError', 'Trajectory', 'TrajectorySettings',
            'check_plan_size', 'cubic_coefficients', 'minimum_move_time', 'move_plan',
            'plan_from', 'takes_no_time', 'MAX_DURATION', 'MAX_PLAN_CHARS', 'MAX_PLAN_VALUES',
-           'MAX_SEGMENTS', 'MIN_MOVE_TIME',
+           'MAX_SEGMENTS', 'MAX_SETTLE_TOLERANCE', 'MIN_MOVE_TIME', 'SETTLE_KEYS',
            'resample_preview', 'START_TOLERANCE',
            'WAITING', 'MOVING', 'HOLDING', 'DONE']

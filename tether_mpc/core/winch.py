@@ -197,6 +197,22 @@ class WinchDriver:
         """Hold the motor for ``reason`` (an input with more than one publisher); None: end."""
         self.guard.contest(reason)
 
+    def restore(self, cable_out, known=True, latches=()):
+        """
+        Take what was kept across a restart: the cable out (m), whether it is believed, latches.
+
+        ``known`` False holds paying out (reeling in stays allowed); each latch in ``latches``
+        stops the motor until released, as when it first latched.
+        """
+        self.guard.set_cable_out(cable_out, known)
+        for reason in latches:
+            self.latch(reason)
+
+    @property
+    def cable_known(self):
+        """Return whether the cable out is believed (False: paying out is held)."""
+        return self.guard.cable_known
+
     def halt(self):
         """Set the rate to 0 at once, counting nothing (the board's link was lost or is new)."""
         self.limiter.stop()

@@ -52,7 +52,9 @@ class PlanTracker:
 
     def __init__(self):
         self.plan = None
-        self.holds = set()
+        # (plan, hold start) -> hold end: the latest, since a hold "until settled" that
+        # settles is republished with its new, earlier end.
+        self.holds = {}
         self.done_at = None
         self.latest = {}
         self.offset = math.inf
@@ -75,7 +77,7 @@ class PlanTracker:
                 return
             self.plan = state  # the rest of the tracked cast, after a latched hold
         if state['state'] == HOLDING:
-            self.holds.add((state['hold_start'], state['hold_end']))
+            self.holds[(state['plan'], state['hold_start'])] = state['hold_end']
         if state['state'] == DONE and self.done_at is None:
             self.done_at = now
             self.plan = state
@@ -97,7 +99,8 @@ class PlanTracker:
     def hold_intervals(self):
         """Return the plan's holds ``[(start, end), ...]``, s, on the records' clock."""
         shift = self._shift()
-        return [(start + shift, end + shift) for start, end in sorted(self.holds)]
+        return [(start + shift, end + shift)
+                for (_, start), end in sorted(self.holds.items(), key=lambda hold: hold[0][1])]
 
 
 def _resumes(state, plan):

@@ -29,9 +29,14 @@ With ``port`` set it reads the MS5837 sensor board over the serial protocol inst
 ``PT`` readings, or ``RAW`` D1/D2 compensated here with the board's CRC-checked PROM), publishes
 what it reads on ``pressure`` too (for recordings), and reopens a lost or silent port with a
 backoff; bad lines, a bad PROM and impossible readings are refused with a warning.
+With ``state_dir`` set it keeps ``<state_dir>/depth_sensor.json`` (the surface pressure in use,
+Pa, set by the last accepted tare or by hand, and when, UTC) and starts from a stored one
+instead of ``tare_at_start``: after a crash the payload may be at depth, where a start tare
+would be wrong or refused.
 """
 
 import math
+import time
 
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import FluidPressure
@@ -51,13 +56,16 @@ from ..core.ms5837 import DepthSettings
 from ..core.ms5837 import SensorError
 from ..core.node_settings import NODE_SETTINGS
 from ..core.node_settings import SerialSettings
+from ..core.node_settings import StateSettings
 from ..core.protocol import numbers
 from ..core.protocol import ProtocolError
+from ..core.restart import stored_tare
 from ..core.supervision import PressureCheck
 from ..core.supervision import SensorCheckSettings
 from ..core.supervision import tare_refusal
 from ..core.supervision import Watchdog
 from ..io.serial_link import SerialLink
+from ..io.state_store import StateFile
 
 
 # s: the PROM asked for at connect takes a round trip; raw readings before it are expected.
@@ -83,10 +91,12 @@ class DepthSensorNode(SettingsNode):
         self.converter = DepthConverter(self.settings[DepthSettings])
         self.check = PressureCheck(check, self.converter.pascal_per_metre)
         self.silence = Watchdog(check.sensor_timeout)
-        self._tare_readings = [] if check.tare_at_start else None
+        restored = self._restore_tare()
+        tare_at_start = check.tare_at_start and not restored
+        self._tare_readings = [] if tare_at_start else None
         self._tare_requests = 0  # tare commands waiting for the running tare's answer
         self._tare_started = now_seconds(self)
-        self._publishing = not check.tare_at_start  # not before the start tare is done
+        self._publishing = not tare_at_start  # not before the start tare is done
         self.cable_out = None  # (time, m) last heard on winch/cable_out
         self.depth_pub = self.create_publisher(Float64, 'depth', SENSOR_QOS)
         serial = self.settings[SerialSettings]
@@ -108,12 +118,44 @@ class DepthSensorNode(SettingsNode):
         self.get_logger().info(
             f'depth from pressure at {self.converter.pascal_per_metre:.1f} Pa/m, surface '
             f'{self.converter.surface_pressure:.0f} Pa'
-            + ('; taring at start' if check.tare_at_start else ''))
+            + ('; taring at start' if tare_at_start else ''))
+
+    def _restore_tare(self):
+        """Take the surface pressure kept in state_dir; return whether one was taken."""
+        self.state_file = StateFile(self.settings[StateSettings].state_dir, self.NAME)
+        state, problem = self.state_file.read()
+        if state is None:
+            if problem is not None:
+                self.get_logger().warning(f'state: {problem}; starting as on a first start')
+            return False
+        spec = DepthSettings.specs()['surface_pressure'][1]
+        low, high = spec.low, spec.high
+        try:
+            surface, utc = stored_tare(state, low, high)
+        except ValueError as error:
+            self.get_logger().warning(f'state: stored tare refused ({error}); starting as on a '
+                                      'first start')
+            return False
+        self.converter.tare(surface)
+        self.set_parameters([Parameter('surface_pressure', Parameter.Type.DOUBLE, surface)])
+        self.get_logger().info(f'state: surface pressure {surface:.1f} Pa from the tare kept '
+                               f'{time.time() - utc:.0f} s ago (used instead of a start tare)')
+        return True
+
+    def _keep_tare(self):
+        """Write the surface pressure in use to state_dir (a tare, or one set by hand)."""
+        error = self.state_file.write({'surface_pressure': self.converter.surface_pressure,
+                                       'utc': time.time()})
+        if error is not None:
+            self.warnings.warn('state', f'tare not kept: {error}')
 
     def apply_settings(self, changed):
         if DepthSettings in changed:
+            before = self.converter.surface_pressure
             self.converter.retune(changed[DepthSettings])
             self.check.retune(self.check.settings, self.converter.pascal_per_metre)
+            if self.converter.surface_pressure != before:
+                self._keep_tare()
         if SensorCheckSettings in changed:
             self.check.retune(changed[SensorCheckSettings])
             self.silence.retune(changed[SensorCheckSettings].sensor_timeout)
@@ -253,6 +295,7 @@ class DepthSensorNode(SettingsNode):
         # Keep the parameter true to what is used.
         self.set_parameters([Parameter('surface_pressure', Parameter.Type.DOUBLE, surface)])
         self.get_logger().info(f'tared: surface pressure {surface:.1f} Pa')
+        self._keep_tare()
         self._answer_tare(True, surface_pressure=surface)
         return False
 

@@ -29,15 +29,29 @@ A bag that cannot be written (a full disk) stops the recording: the bag stays as
 complete flush left it, one error line says why (the bag, the error, what it keeps), and the
 recorder exits with status :data:`RECORDING_FAILED` (3). With ``on_failure`` ``stop`` it first
 sends ``winch/stop`` true (the operator-stop latch); with ``continue`` the winch goes on.
+
+With ``split`` ``cast`` there is one bag per cast, ``<output>/<YYYY-MM-DD>/<HHMMSS>-plan<N>``
+(the UTC date and time the cast was first heard; the rules are :mod:`tether_mpc.core.disk`'s):
+a plan with a new number on ``cast_state`` closes the bag and starts the next (a resumed plan
+stays in its cast's bag); a cast's bag is closed ``cast_tail`` s after the cast is done, and
+nothing is recorded between casts. At start and after each bag closes, the oldest bags under
+``output`` are deleted until they total at most ``max_total_size`` (never the one being
+written). The free space of ``output``'s disk is read every ``flush_period``: below
+``min_free_space`` the bag is closed, with a warning, and nothing is recorded (the recorder and
+the winch go on) until it is ``free_space_margin`` above again, from the next cast.
 """
 
 import datetime
+from pathlib import Path
 import re
+import shutil
 import time
 
 import rclpy
 from rclpy.duration import Duration
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Bool
+from std_msgs.msg import String
 
 from .clock import now_seconds
 from .process import run
@@ -48,10 +62,20 @@ from .settings_node import SettingsNode
 from .settings_node import StartupError
 from .topics import message_class
 from .topics import STACK_TOPICS
+from ..core.cast_state import parse_cast_state
+from ..core.disk import CastSplitter
+from ..core.disk import CLOSE
+from ..core.disk import FreeSpaceGate
+from ..core.disk import MB
+from ..core.disk import RESUME
+from ..core.disk import START
+from ..core.disk import STOP
 from ..core.node_settings import NODE_SETTINGS
 from ..core.node_settings import RecorderSettings
 from ..io.bag import BagWriteError
 from ..io.bag import BagWriter
+from ..io.bag_folders import enforce_total_size
+from ..io.bag_folders import new_bag_path
 
 
 # Topics whose listeners a run waits for before it starts (see the module docstring).
@@ -78,14 +102,27 @@ class RecorderNode(SettingsNode):
     def __init__(self, **node_options):
         super().__init__(**node_options)
         settings = self.settings[RecorderSettings]
-        output = settings.output or datetime.datetime.now().strftime('bags/%Y%m%d-%H%M%S')
-        try:
-            self.bag = BagWriter(output, settings.storage)
-        except Exception as error:  # rosbags raises its own errors; all mean "cannot write"
-            raise StartupError(f'{self.NAME}: cannot create bag {output}: {error}') from None
+        self.split = settings.split == 'cast'
+        self.bag = None  # None with split cast between casts
+        self.types = {}  # topic: type name, of every topic subscribed (for each new bag)
+        self.bag_messages = 0  # messages written into the current bag
+        if self.split:
+            output = settings.output or 'bags'
+            self._start_split(output, settings)
+        else:
+            output = settings.output or datetime.datetime.now().strftime('bags/%Y%m%d-%H%M%S')
+            try:
+                self.bag = BagWriter(output, settings.storage)
+            except Exception as error:  # rosbags raises its own errors; all: "cannot write"
+                raise StartupError(f'{self.NAME}: cannot create bag {output}: {error}') from None
         self.output = output
         wanted = split_names(settings.topics) or list(STACK_TOPICS)
         self.pending = {self.resolve_topic_name(name): name for name in wanted}
+        self.cast_topic = self.resolve_topic_name('cast_state')
+        if self.split and self.cast_topic not in self.pending:
+            # Not recorded, but heard: it says when a cast starts.
+            self.create_subscription(String, 'cast_state', self._cast_state,
+                                     STACK_TOPICS['cast_state'][1], raw=True)
         self.counts = {}
         self.streams = []  # sensor topics, to be heard before JOINED_LAST is joined
         self.last_joined = {t: n for t, n in self.pending.items() if n in JOINED_LAST}
@@ -95,8 +132,29 @@ class RecorderNode(SettingsNode):
         self.subscribe_known()
         self.create_timer(settings.flush_period, self.flush)
         self._join_timer = self.create_timer(0.1, self.join_last) if self.last_joined else None
-        self.get_logger().info(f'recording {len(wanted)} topic(s) into {output} '
-                               f'({settings.storage})')
+        if self.split:
+            self.get_logger().info(
+                f'recording {len(wanted)} topic(s), one bag per cast, into {output}/<YYYY-MM-DD>/'
+                f'<HHMMSS>-plan<N> ({settings.storage})')
+        else:
+            self.get_logger().info(f'recording {len(wanted)} topic(s) into {output} '
+                                   f'({settings.storage})')
+
+    def _start_split(self, root, settings):
+        """Set up one bag per cast under ``root``: the rules, the bound, the free space."""
+        try:
+            root_path = Path(root)
+            root_path.mkdir(parents=True, exist_ok=True)
+            shutil.disk_usage(root_path)
+        except OSError as error:
+            raise StartupError(f'{self.NAME}: cannot use bag folder {root}: '
+                               f'{error.strerror or error}') from None
+        self.root = root_path
+        self.splitter = CastSplitter(settings.cast_tail)
+        self.gate = FreeSpaceGate(settings.min_free_space * MB, settings.free_space_margin * MB)
+        self.max_bytes = settings.max_total_size * MB
+        self.enforce_bound()
+        self.check_free_space()
 
     def subscribe_known(self):
         """Subscribe to every wanted topic whose type is known (the stack's, or the graph's)."""
@@ -114,7 +172,9 @@ class RecorderNode(SettingsNode):
                 self.get_logger().warning(f'not recording {topic}: {error}')
                 del self.pending[topic]
                 continue
-            self.bag.add_topic(topic, type_name)
+            self.types[topic] = type_name
+            if self.bag is not None:
+                self.bag.add_topic(topic, type_name)
             self.counts[topic] = 0
             if qos is SENSOR_QOS:
                 self.streams.append(topic)
@@ -135,21 +195,117 @@ class RecorderNode(SettingsNode):
         self._join_timer.cancel()
 
     def _writer(self, topic):
+        cast_state = self.split and topic == self.cast_topic
+
         def write(data):
-            try:
-                self.bag.write(topic, self.get_clock().now().nanoseconds, data)
-            except BagWriteError as error:
-                self._fail(error)
+            if cast_state:
+                self._cast_state(data)  # a new cast's first cast_state goes into its bag
+            if self.bag is not None:
+                try:
+                    self.bag.write(topic, self.get_clock().now().nanoseconds, data)
+                except BagWriteError as error:
+                    self._fail(error)
+                self.bag_messages += 1
             self.counts[topic] += 1
         return write
 
     def flush(self):
         if self.pending:
             self.subscribe_known()
+        if self.split:
+            if self.splitter.tick(now_seconds(self)) == CLOSE:
+                self.close_bag(f'cast ended, cast_tail {self.splitter.tail:g} s')
+            self.check_free_space()
+        if self.bag is None:
+            return
         try:
             self.bag.flush()
         except BagWriteError as error:
             self._fail(error)
+
+    def _cast_state(self, data):
+        """Split on a cast state (serialized std_msgs/String): a new cast, a new bag."""
+        try:
+            state = parse_cast_state(deserialize_message(data, String).data)
+        except Exception as error:  # a malformed message of any kind: refused, never a crash
+            self.warnings.warn('cast_state', f'cast_state refused: {error}')
+            return
+        if self.splitter.update(state, now_seconds(self)) != START:
+            return
+        self.close_bag(f'plan {state["plan"]} started')
+        if not self.gate.open:
+            self.get_logger().warning(
+                f'plan {state["plan"]} ({state["source"]}) NOT recorded: free space under '
+                f'min_free_space on {self.root} (recording starts again with the next cast '
+                f'once {self.gate.resume_at / MB:.1f} MB are free)')
+            return
+        self.open_bag(state['plan'])
+
+    def open_bag(self, plan):
+        """Start the bag of plan ``plan`` (its day folder made), every known topic in it."""
+        path = new_bag_path(self.root, time.time(), plan)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            bag = BagWriter(path, self.settings[RecorderSettings].storage)
+            for topic, type_name in self.types.items():
+                bag.add_topic(topic, type_name)
+        except Exception as error:  # rosbags raises its own errors; all: "cannot write"
+            self._fail(f'cannot create bag {path}: {error}')
+        self.bag, self.bag_messages = bag, 0
+        self.splitter.opened()
+        self.get_logger().info(f'bag {path} started: plan {plan}')
+        self.enforce_bound()
+
+    def close_bag(self, why):
+        """Close the current bag, if any, saying why; then keep the bound."""
+        if self.bag is None:
+            return
+        bag, self.bag = self.bag, None
+        self.splitter.closed()
+        try:
+            bag.close()
+        except BagWriteError as error:
+            self._fail(error)
+        self.get_logger().info(f'bag {bag.path} closed: {self.bag_messages} messages ({why})')
+        self.enforce_bound()
+
+    def enforce_bound(self):
+        """Delete the oldest bags under the root until within max_total_size, each logged."""
+        if self.max_bytes <= 0:
+            return
+        current = self.bag.path if self.bag is not None else None
+        deleted, total, failed = enforce_total_size(self.root, self.max_bytes, current)
+        for path, size in deleted:
+            self.get_logger().info(
+                f'deleted bag {path} ({size / MB:.3f} MB), the oldest: max_total_size '
+                f'{self.max_bytes / MB:g} MB (bags under {self.root} now {total / MB:.3f} MB)')
+        for path, reason in failed:
+            self.warnings.warn('delete', f'cannot delete bag {path}: {reason}')
+        if total > self.max_bytes and not failed:
+            self.warnings.warn('bound', f'bags under {self.root} total {total / MB:.3f} MB, '
+                               f'over max_total_size {self.max_bytes / MB:g} MB: the bag being '
+                               'written is never deleted')
+
+    def check_free_space(self):
+        """Read the free space of the root's disk; close or allow recording by the floor."""
+        try:
+            free = shutil.disk_usage(self.root).free
+        except OSError as error:
+            self.warnings.warn('free', f'cannot read the free space of {self.root}: '
+                               f'{error.strerror or error}')
+            return
+        change = self.gate.update(free)
+        if change == STOP:
+            self.get_logger().warning(
+                f'recording stopped: {free / MB:.1f} MB free on {self.root}, under '
+                f'min_free_space {self.gate.floor / MB:g} MB; the winch goes on; recording '
+                f'starts again with the next cast once {self.gate.resume_at / MB:.1f} MB are '
+                'free')
+            self.close_bag('free space under min_free_space')
+        elif change == RESUME:
+            self.get_logger().warning(
+                f'{free / MB:.1f} MB free on {self.root} again: recording starts with the '
+                'next cast')
 
     def _fail(self, error):
         """Say why the recording stopped, stop the winch if so configured, and end the node."""
@@ -177,6 +333,10 @@ class RecorderNode(SettingsNode):
         return f'winch/stop true sent and acknowledged by {listeners} subscriber(s)'
 
     def stop_safely(self):
+        if self.bag is None:
+            self.get_logger().info(f'recorder stopped: no bag open under {self.output} at '
+                                   f'{now_seconds(self):.1f} s')
+            return
         if self.bag.failure is not None:
             return  # said in _fail: the bag stays as its last flush left it
         try:
@@ -185,9 +345,9 @@ class RecorderNode(SettingsNode):
             self.get_logger().error(f'recording stopped: {error}; exiting with status '
                                     f'{RECORDING_FAILED}')
             raise RecordingFailed(str(error)) from None
-        total = sum(self.counts.values())
-        self.get_logger().info(f'bag {self.output} closed: {total} messages at '
-                               f'{now_seconds(self):.1f} s')
+        total = self.bag_messages if self.split else sum(self.counts.values())
+        self.get_logger().info(f'bag {self.bag.path if self.split else self.output} closed: '
+                               f'{total} messages at {now_seconds(self):.1f} s')
 
 
 def main(args=None):

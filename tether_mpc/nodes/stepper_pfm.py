@@ -38,10 +38,17 @@ motor until it goes; the cable paid out, counted from the pulses, holds paying o
 (``surface_margin``, ``max_depth``) refuses motion out of it. ``winch/safety``
 (std_msgs/String, JSON, latched) says what holds the motor; ``command_result`` answers each
 ``winch/stop``. A malformed input is refused with a throttled warning.
+
+With ``state_dir`` set it keeps ``<state_dir>/stepper_pfm.json`` (the cable out, the latched
+stops, whether the count is known, whether it stopped cleanly, UTC): written at once on every
+latch and release, at most every 0.25 s while the cable out changes, and on a clean stop. At
+start it believes it per :class:`~tether_mpc.core.restart.CableOutRestart`: a count it cannot
+trust holds paying out (``cable out unknown``) until the payload is seen at the surface.
 """
 
 import json
 import math
+import time
 
 from geometry_msgs.msg import Twist
 from std_msgs.msg import Bool
@@ -60,15 +67,23 @@ from ..core.board_check import RateCrossCheck
 from ..core.cast_state import parse_cast_state
 from ..core.node_settings import NODE_SETTINGS
 from ..core.node_settings import SerialSettings
+from ..core.node_settings import StateSettings
 from ..core.protocol import ProtocolError
+from ..core.restart import cable_uncertainty
+from ..core.restart import CableOutRestart
+from ..core.restart import stepper_state
+from ..core.restart import write_due
+from ..core.restart import WRITE_PERIOD
 from ..core.safety import BOARD
 from ..core.safety import check_depth
 from ..core.safety import contested_reason
+from ..core.settings import DepthEnvelope
 from ..core.settings import WinchLimits
 from ..core.stepper import speed_to_pulse_rate
 from ..core.supervision import StepperSettings
 from ..core.winch import WinchDriver
 from ..io.serial_link import SerialLink
+from ..io.state_store import StateFile
 
 WATCH_PERIOD = 0.05    # s: how often the watchdog looks, and the ramp-down step
 HEARTBEAT = 0.2        # s: the applied rate is republished at least this often
@@ -93,13 +108,15 @@ class StepperPfmNode(SettingsNode):
                 f'{limits.depth_per_pulse:.4g}: the controller model and the limits assume the '
                 'latter')
         self.last_publish = -math.inf
+        self._restore_state(now_seconds(self))
         serial = self.settings[SerialSettings]
         self.link = (SerialLink(serial.port, serial.baudrate, on_connect=self._on_connect)
                      if serial.port else None)
-        if self.driver.cable_out >= self.driver.max_cable_out:
+        if self.driver.cable_out >= self.driver.max_cable_out and self.driver.cable_known:
             self.get_logger().warning(
-                f'initial_cable_out {stepper.initial_cable_out:g} m is at or past the cable-out '
-                f'limit {self.driver.max_cable_out:g} m: paying out is held')
+                f'{"the restored cable out" if self.state_file.enabled else "initial_cable_out"} '
+                f'{self.driver.cable_out:g} m is at or past the cable-out limit '
+                f'{self.driver.max_cable_out:g} m: paying out is held')
         self.hold = None  # what the safety layer holds the motor for, or None
         self.published_holds = None  # the holds winch/safety last said
         self.last_graph_check = -math.inf
@@ -120,12 +137,69 @@ class StepperPfmNode(SettingsNode):
     def apply_settings(self, changed):
         self.driver.retune(changed)
 
+    def _restore_state(self, now):
+        """Read the state kept in state_dir and believe what the restart rules allow."""
+        limits = self.settings[WinchLimits]
+        # The longest the count can go unwritten while the motor turns: the write period plus
+        # one watch period (writes happen on an update, at least every WATCH_PERIOD).
+        self.uncertainty = cable_uncertainty(limits.max_pulse_rate, WRITE_PERIOD + WATCH_PERIOD,
+                                             self.cable_per_pulse)
+        self.restart = CableOutRestart(self.uncertainty,
+                                       self.settings[DepthEnvelope].surface_margin,
+                                       self.driver.max_cable_out)
+        self.state_file = StateFile(self.settings[StateSettings].state_dir, self.NAME)
+        self.last_state_write = -math.inf
+        if not self.state_file.enabled:
+            return
+        state, problem = self.state_file.read()
+        decision = self.restart.start(state, problem,
+                                      self.settings[StepperSettings].initial_cable_out,
+                                      time.time())
+        self._believe(decision, restore_latches=True)
+        self._keep_state(now)  # from now on, a stop before the next clean one is unclean
+
+    def _believe(self, decision, restore_latches=False):
+        """Take a restart decision: the count, whether it is known, latches; log it."""
+        self.driver.restore(decision.cable_out, decision.known,
+                            decision.latches if restore_latches else ())
+        text = f'state: {decision.message}'
+        # One call site per severity: rclpy refuses a severity change at one call site.
+        if decision.level == 'info':
+            self.get_logger().info(text)
+        elif decision.level == 'warning':
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().error(text)
+        if restore_latches and decision.latches:
+            self.get_logger().warning(
+                f'still latched from before the restart: {", ".join(decision.latches)} '
+                '(release with winch/stop false)')
+
+    def _keep_state(self, now, clean=False):
+        """Write the state when it is due (every latch change at once; the count bounded)."""
+        if not self.state_file.enabled:
+            return
+        state = stepper_state(self.driver.cable_out, self.driver.latches,
+                              self.driver.cable_known, clean, time.time())
+        if not write_due(self.state_file.written, state, now - self.last_state_write):
+            return
+        error = self.state_file.write(state)
+        if error is not None:
+            self.warnings.warn('state', f'state not kept: {error} (the winch goes on)')
+        else:
+            self.last_state_write = now
+
     def on_depth(self, message):
         try:
             depth = check_depth(message.data)
         except ValueError as error:
             self.warnings.warn('depth', f'depth refused: {error}')
             return
+        if not self.driver.cable_known:
+            decision = self.restart.depth(depth)
+            if decision is not None:
+                self._believe(decision)
+                self._keep_state(now_seconds(self))
         self.driver.read_depth(depth, now_seconds(self))
 
     def on_cast_state(self, message):
@@ -178,6 +252,7 @@ class StepperPfmNode(SettingsNode):
                 if math.isfinite(age) else 'no winch/cmd_vel yet: stopping the motor')
         self._report_hold(self.driver.hold, released)
         self._publish(now)
+        self._keep_state(now)
 
     def _report_hold(self, hold, released=None):
         holds = (self.driver.holding, self.driver.stopped)
@@ -276,6 +351,7 @@ class StepperPfmNode(SettingsNode):
             self.link.send('STOP')
             self.link.close()
         self.get_logger().info('motor stopped')
+        self._keep_state(now, clean=True)
 
 
 def main(args=None):

@@ -38,6 +38,10 @@ STACK_TOPICS = {
     'cast_plan': ('std_msgs/msg/String', COMMAND_QOS),
     'tare': ('std_msgs/msg/Empty', COMMAND_QOS),
     'command_result': ('std_msgs/msg/String', RESULT_QOS),
+    'hold_event': ('std_msgs/msg/String', RESULT_QOS),
+    'mission': ('std_msgs/msg/String', COMMAND_QOS),
+    'mission_stop': ('std_msgs/msg/Empty', COMMAND_QOS),
+    'mission_state': ('std_msgs/msg/String', LATCHED_QOS),
 }
 
 

@@ -30,11 +30,18 @@ coalesced to the newest, and the others are answered and counted, never dropped 
 ``winch/safety`` says a latched hold is in force the plan is ``paused``: the setpoint stays
 where the payload is; on release the rest of the plan runs again from the measured depth, with
 a fresh lead-in, as a new plan.
+
+It hears ``depth`` while idle or paused and in every hold (from 1 s before it): each hold with
+``hold_time`` > 0 is reported when it ends on ``hold_event`` (std_msgs/String, JSON, see
+``core/holds.py``: its times, the depth's count, mean, spread and range), and a hold "until
+settled" that settles ends early (a "settled" event first): the rest of the plan is re-timed
+from then, the same plan number, a new preview at once.
 """
 
 import hashlib
 import json
 import math
+import time
 
 from std_msgs.msg import Float64
 from std_msgs.msg import Float64MultiArray
@@ -46,21 +53,34 @@ from .process import run
 from .qos import COMMAND_QOS
 from .qos import COMMAND_QUEUE_QOS
 from .qos import LATCHED_QOS
+from .qos import RESULT_QOS
 from .qos import SENSOR_QOS
 from .settings_node import SettingsNode
 from .settings_node import StartupError
 from ..core.cast_state import cast_state
 from ..core.cast_state import cast_state_text
 from ..core.cast_state import RESUMED
+from ..core.holds import hears_depth
+from ..core.holds import hold_event_text
+from ..core.holds import HoldMonitor
 from ..core.node_settings import NODE_SETTINGS
+from ..core.node_settings import StateSettings
+from ..core.restart import plan_to_resume
+from ..core.restart import planner_state
+from ..core.restart import recovery_plan
+from ..core.restart import recovery_source
+from ..core.restart import RestartSettings
 from ..core.settings import DepthEnvelope
+from ..core.settings import WinchLimits
 from ..core.supervision import PublisherSettings
 from ..core.trajectory import CastPlanError
 from ..core.trajectory import move_plan
 from ..core.trajectory import plan_from
 from ..core.trajectory import Trajectory
+from ..core.trajectory import TrajectorySettings
 from ..io.params import load_cast
 from ..io.params import parse_cast
+from ..io.state_store import StateFile
 
 # What a hostile plan can raise besides CastPlanError: still a refusal, never a crash.
 PLAN_ERRORS = (ValueError, ArithmeticError, LookupError, TypeError, RecursionError)
@@ -95,6 +115,7 @@ class TrajectoryPublisherNode(SettingsNode):
         # is the interrupted rest) run on release, 'measured': depth heard, 'since': s}.
         self._paused = None
         self._last_preview = -math.inf
+        self._read_plan_state()
         if publisher.cast_file:
             try:
                 plan = load_cast(publisher.cast_file)
@@ -106,6 +127,8 @@ class TrajectoryPublisherNode(SettingsNode):
         self.preview_pub = self.create_publisher(Float64MultiArray, 'depth_setpoint_preview',
                                                  COMMAND_QOS)
         self.state_pub = self.create_publisher(String, 'cast_state', LATCHED_QOS)
+        self.holds = HoldMonitor()  # the holds of the running plan: depth heard, settled
+        self.hold_event_pub = self.create_publisher(String, 'hold_event', RESULT_QOS)
         self._depth_subscription = None
         self._listen_to_depth(True)
         self.create_subscription(Float64, 'depth_command', self.on_depth_command,
@@ -124,7 +147,7 @@ class TrajectoryPublisherNode(SettingsNode):
         return Trajectory.from_settings(plan, self.settings, start_time)
 
     def _listen_to_depth(self, listen):
-        """Hear the depth only while idle or paused: a running plan is its own starting point."""
+        """Hear the depth while idle or paused, and in holds; a move is its own starting point."""
         if listen and self._depth_subscription is None:
             self.measured_depth = None
             self._depth_subscription = self.create_subscription(Float64, 'depth', self.on_depth,
@@ -140,6 +163,7 @@ class TrajectoryPublisherNode(SettingsNode):
                                f'outside the depth range 0 .. {top:g} m')
             return
         self.measured_depth = depth
+        self._hold_sample(depth)
         if self._paused is not None and not self._paused['measured']:
             # Hold where the payload is, now that it is known (the motor is held anyway).
             self._paused.update(depth=self._clamp(depth), measured=True)
@@ -179,6 +203,7 @@ class TrajectoryPublisherNode(SettingsNode):
             trajectory = self._trajectory_for(plan, now)
         except PLAN_ERRORS as error:
             return str(error)[:300]
+        self._end_hold_under_way(now)
         self.trajectory = trajectory
         self._last_preview = -math.inf  # the controller needs the new plan now
         self._listen_to_depth(False)
@@ -278,6 +303,7 @@ class TrajectoryPublisherNode(SettingsNode):
             source += '' if source.endswith(RESUMED) else RESUMED
             remaining = (self.trajectory.remaining_plan(now), source, None, True)
             depth = self._clamp(self.trajectory.setpoint(now))  # until the payload is heard
+            self._end_hold_under_way(now)
         self._paused = {'depth': depth, 'plan': remaining, 'measured': False, 'since': now}
         self._listen_to_depth(True)
         self.get_logger().warning(f'safety hold latched ({hold}): the plan is paused until it is '
@@ -313,6 +339,7 @@ class TrajectoryPublisherNode(SettingsNode):
         if self._command is not None:
             self._act_on_command(now)
         self._schedule_pending(now)
+        self._start_recovery(now)
         if (self._pending is not None and self._pending[2] is not None and now >= self._pending[2]
                 and self._paused is None):
             plan, source, _ = self._pending
@@ -325,6 +352,8 @@ class TrajectoryPublisherNode(SettingsNode):
         held = self._paused['depth'] if self._paused is not None else None
         if self.trajectory is None or (self._paused is not None and held is None):
             return
+        if held is None:
+            self._follow_holds(now)
         publisher = self.settings[PublisherSettings]
         self.setpoint_pub.publish(Float64(data=self.trajectory.setpoint(now)
                                           if held is None else held))
@@ -365,13 +394,126 @@ class TrajectoryPublisherNode(SettingsNode):
         state = cast_state(now if held is None else self._paused['since'], self.trajectory,
                            self.plan_number, self.plan_source, paused_depth=held)
         state['time'] = now
-        key = (state['state'], state['segment'], state['plan'], state.get('target_depth'))
+        key = (state['state'], state['segment'], state['plan'], state.get('target_depth'),
+               state.get('plan_end'), state.get('settled'))
         if key == self._state:
             return
         self._state = key
+        self._keep_plan_state(state)
         self.state_pub.publish(String(data=cast_state_text(state)))
         self.get_logger().info(f'cast state: {state["state"]} segment {state["segment"]}/'
                                f'{state["segments"]} (plan {state["plan"]})')
+
+    # The holds part: the depth heard in every hold, holds "until settled", hold_event.
+
+    def _follow_holds(self, now):
+        """Report the holds that ended; hear the depth in holds (and just before) only."""
+        for record in self.holds.follow(self.trajectory, self.plan_number, self.plan_source,
+                                        now):
+            self._publish_hold_event(record, now)
+        self._listen_to_depth(hears_depth(self.trajectory, now))
+
+    def _end_hold_under_way(self, now):
+        """Report the hold a new plan or a pause cuts short as interrupted."""
+        if self.trajectory is None or self._paused is not None:
+            return
+        for record in self.holds.finish(self.trajectory, self.plan_number, self.plan_source,
+                                        now):
+            self._publish_hold_event(record, now)
+
+    def _hold_sample(self, depth):
+        """Count a depth in the hold under way; end a hold "until settled" once it settles."""
+        if self.trajectory is None or self._paused is not None:
+            return
+        now = now_seconds(self)
+        record = self.holds.sample(now, depth)
+        if record is None:
+            return
+        self._publish_hold_event(record, now)
+        # Ended at the next tick, so that cast_state says so (holding, settled, the new times).
+        end = now + self.settings[PublisherSettings].publish_period
+        try:
+            self.trajectory = self.trajectory.end_hold(end)
+        except ValueError:
+            return  # its hold time runs out before the next tick anyway
+        self._last_preview = -math.inf  # the controller needs the re-timed plan now
+        self.get_logger().info(
+            f'plan {self.plan_number} segment {record["segment"]}: settled at '
+            f'{record["target_depth"]:.3f} m; the rest of the plan goes on from now (ends in '
+            f'{self.trajectory.end_time - now:.1f} s)')
+        self._publish_state(now)
+
+    def _publish_hold_event(self, record, now):
+        try:
+            text = hold_event_text(record, now, time.time() - time.monotonic())
+        except ValueError as error:  # never expected: the monitor builds them
+            self.get_logger().error(f'hold event not sent: {error}')
+            return
+        self.hold_event_pub.publish(String(data=text))
+
+    # The restart part: the state kept in state_dir, and the recovery after an unclean stop.
+
+    def _read_plan_state(self):
+        """Read what state_dir kept: a plan cut short by an unclean stop is recovered."""
+        self._state_file = StateFile(self.settings[StateSettings].state_dir, self.NAME)
+        self._recovery = None  # (source, plan) cut short, until its recovery starts
+        self._last_cast = None  # the cast state last kept
+        state, problem = self._state_file.read()
+        if problem is not None:
+            self.get_logger().error(f'state: {problem}; if a plan was running when the stack '
+                                    'stopped, it is not known: no recovery plan')
+            return
+        if state is None:
+            return
+        try:
+            self._recovery = plan_to_resume(state)
+        except ValueError as error:
+            self.get_logger().error(f'state: stored state refused ({error}): no recovery plan')
+            return
+        self.plan_number = state['plan']  # plan numbers go on from before the restart
+        if self._recovery is None:
+            self.get_logger().info(f'state: the stack stopped cleanly (last plan {state["plan"]})')
+            return
+        source, plan = self._recovery
+        action = self.settings[RestartSettings].restart_action
+        self.get_logger().error(
+            f'state: the stack stopped uncleanly during plan {plan} ({source}); once a depth is '
+            f'heard, restart recovery: {action}')
+
+    def _keep_plan_state(self, cast, clean=False):
+        """Write whether a plan runs (a recovery still to start counts as running)."""
+        self._last_cast = cast
+        error = self._state_file.write(planner_state(cast, clean, time.time(), self._recovery))
+        if error is not None:
+            self.warnings.warn('state', f'state not kept: {error} (the plan goes on)')
+
+    def _start_recovery(self, now):
+        """Start the recovery plan once a depth is heard, unless a command came first."""
+        if self._recovery is None or self._paused is not None:
+            return
+        source, plan = self._recovery
+        if self.trajectory is not None:
+            self._recovery = None
+            self.get_logger().warning(f'a command came before the restart recovery after plan '
+                                      f'{plan} started: no recovery plan')
+            return
+        if self.measured_depth is None:
+            return
+        settings, limits = self.settings[RestartSettings], self.settings[WinchLimits]
+        fraction = self.settings[TrajectorySettings].speed_fraction
+        depth = self._clamp(self.measured_depth)
+        recovery = recovery_plan(settings, depth, fraction * limits.max_speed,
+                                 fraction * limits.max_accel)
+        self._recovery = None  # kept as running no more: the recovery plan itself is
+        error = self.begin(recovery, recovery_source(settings.restart_action, source, plan),
+                           now=now, start=(depth, 0.0))
+        if error is not None:
+            self.get_logger().error(f'restart recovery cannot start: {error}; no setpoint '
+                                    'until a command')
+
+    def stop_safely(self):
+        if self._last_cast is not None:
+            self._keep_plan_state(self._last_cast, clean=True)
 
 
 def main(args=None):

@@ -22,6 +22,8 @@ Usage::
     winch_command --tare               # take the current pressure as the surface
     winch_command --stop               # operator stop (latched)
     winch_command --release            # release the latched holds
+    winch_command --mission M.yaml     # run a mission (the mission node's schedule)
+    winch_command --stop-mission       # end the running mission after its current cast
     ... [--wait] [--timeout S] [--ros-args -r __ns:=/buoy3]
 
 Waits (at most ``--timeout``) for the node that takes the command to listen, sends, and waits
@@ -51,20 +53,24 @@ from .qos import LATCHED_QOS
 from .qos import RESULT_QOS
 from .trajectory_publisher import plan_digest
 from ..core.cast_state import parse_cast_state
+from ..core.mission import MissionError
 from ..core.trajectory import CastPlanError
 from ..core.trajectory import DONE
+from ..io.missions import load_mission
+from ..io.missions import mission_text
 
 # Which node takes (and answers) each command.
 TAKER = {'depth_command': 'trajectory_publisher', 'cast_plan': 'trajectory_publisher',
-         'tare': 'depth_sensor', 'winch/stop': 'stepper_pfm'}
+         'tare': 'depth_sensor', 'winch/stop': 'stepper_pfm', 'mission': 'mission',
+         'mission_stop': 'mission'}
 PLANNER = 'trajectory_publisher'
 
 
 def _parser():
     parser = argparse.ArgumentParser(
         prog='winch_command',
-        description='Send a depth command, a cast plan, a tare or an operator stop, and wait '
-        'for the node that takes it to confirm it.')
+        description='Send a depth command, a cast plan, a tare, an operator stop or a mission, '
+        'and wait for the node that takes it to confirm it.')
     what = parser.add_mutually_exclusive_group(required=True)
     what.add_argument('--depth', type=float, help='target depth, m (positive down)')
     what.add_argument('--cast', help='cast plan YAML file')
@@ -72,6 +78,9 @@ def _parser():
     what.add_argument('--stop', action='store_true', help='operator stop: winch/stop true')
     what.add_argument('--release', action='store_true',
                       help='release the latched holds: winch/stop false')
+    what.add_argument('--mission', help='mission YAML file (its cast files are inlined)')
+    what.add_argument('--stop-mission', action='store_true',
+                      help='end the running mission after its current cast')
     parser.add_argument('--wait', action='store_true', help='wait until the new plan is done')
     parser.add_argument('--timeout', type=float, default=10.0,
                         help='seconds to wait for the stack to listen, and again for its '
@@ -83,6 +92,12 @@ def _message(options):
     """Return ``(topic, message, match)``: ``match(answer)`` tells our own answer."""
     if options.tare:
         return 'tare', Empty(), lambda answer: True
+    if options.stop_mission:
+        return 'mission_stop', Empty(), lambda answer: True
+    if options.mission:
+        text = mission_text(load_mission(options.mission))
+        digest = plan_digest(text)
+        return 'mission', String(data=text), lambda answer: answer.get('mission_hash') == digest
     if options.stop or options.release:
         value = bool(options.stop)
         return 'winch/stop', Bool(data=value), lambda answer: answer.get('value', value) == value
@@ -116,7 +131,7 @@ def main(args=None):
         return 2
     try:
         topic, message, match = _message(options)
-    except CastPlanError as error:
+    except (CastPlanError, MissionError) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
     return run_tool(lambda: Node('winch_command'),

@@ -19,11 +19,17 @@ Usage::
 
     python -m tether_mpc.tools.report RUN_DIR_OR_BAG [RUN_DIR_OR_BAG ...] [--label NAME]...
         [--out DIR] [--json]
+    python -m tether_mpc.tools.report --day DATA_DIR/YYYY-MM-DD [--out DIR] [--json]
 
 A run folder of ``scripts/run_cast.sh`` (its ``bag/`` and ``params.yaml``) or a bare bag
 folder. For each it prints the summary (the offline simulator's field names) and writes
 ``DIR/report.png``: depth and setpoint, tracking error, pulse rate with its limit, holds
 shaded; several runs are overlaid to compare controllers. Reads bags without ROS.
+
+With ``--day`` (a day folder of the mission's data files, or its ``holds.csv`` or
+``holds.nc``) it prints the day's holds and writes ``DIR/holds.png`` (default: the day
+folder): each hold's mean depth over its time, its standard deviation and range, the target
+depth, and when it settled.
 """
 
 import argparse
@@ -31,8 +37,11 @@ import json
 from pathlib import Path
 import sys
 
+from ..core.holds import INTERRUPTED
 from ..core.settings import shorten
 from ..io.bag import read_bag
+from ..io.daily import read_holds
+from ..io.daily import utc_text
 from ..io.params import collect_parameters
 from ..io.params import config_dir
 from ..io.runs import PlanTracker
@@ -89,17 +98,140 @@ def load_run(path):
     return run, summary
 
 
+def day_summary(holds):
+    """Return the figures of a day's holds: counts, depths and hold times."""
+    durations = [hold['end'] - hold['start'] for hold in holds]
+    settled = [hold for hold in holds if hold['settled'] is not None]
+    return {'holds': len(holds), 'settle_holds': sum(hold['settle'] for hold in holds),
+            'settled': len(settled),
+            'interrupted': sum(hold['ended'] == INTERRUPTED for hold in holds),
+            'first_start': utc_text(min(hold['start'] for hold in holds)),
+            'last_end': utc_text(max(hold['end'] for hold in holds)),
+            'hold_time_s': sum(durations),
+            'mean_settle_s': (sum(hold['settled'] - hold['start'] for hold in settled)
+                              / len(settled)) if settled else None,
+            'max_std_depth_m': max((hold['std_depth'] for hold in holds
+                                    if hold['std_depth'] is not None), default=None)}
+
+
+def plot_day(holds, path, title=''):
+    """
+    Write a PNG of a day's holds: depth (m, down) against UTC time.
+
+    Each hold is a bar from its start to its end at its mean depth, with its standard
+    deviation (error bar) and its range (thin line) at its middle, the target depth (x) and
+    the moment it settled (triangle); interrupted holds are drawn hollow.
+    """
+    from datetime import datetime
+    from datetime import timezone
+    import matplotlib
+    matplotlib.use('Agg')  # files only: no display on a buoy or in CI
+    import matplotlib.dates as mdates
+    import matplotlib.pyplot as plt
+
+    def utc(seconds):
+        return datetime.fromtimestamp(seconds, timezone.utc)
+
+    figure, axis = plt.subplots(figsize=(9, 4.5))
+    labelled = set()
+
+    def label(name):
+        if name in labelled:
+            return None
+        labelled.add(name)
+        return name
+
+    for hold in holds:
+        start, end = utc(hold['start']), utc(hold['end'])
+        middle = utc(0.5 * (hold['start'] + hold['end']))
+        interrupted = hold['ended'] == INTERRUPTED
+        axis.plot([start, middle, end], [hold['target_depth']] * 3, color='0.6', lw=0.8, ls=':',
+                  label=label('target depth'))
+        if hold['mean_depth'] is None:
+            continue  # no depth heard in it: the target alone
+        mean = hold['mean_depth']
+        axis.plot([start, end], [mean, mean], color='C0', lw=3.0,
+                  alpha=0.35 if interrupted else 0.8,
+                  label=label('interrupted hold (pale)' if interrupted else 'hold: mean depth'))
+        axis.plot([middle, middle], [hold['min_depth'], hold['max_depth']], color='C0', lw=0.8)
+        axis.errorbar([middle], [mean], yerr=[[hold['std_depth']], [hold['std_depth']]],
+                      fmt='o', color='C0', ms=4, capsize=3,
+                      mfc='white' if interrupted else 'C0',
+                      label=label('mean ± std, min .. max'))
+        if hold['settled'] is not None:
+            axis.plot([utc(hold['settled'])], [mean], 'v', color='C2', ms=7,
+                      label=label('settled'))
+    axis.invert_yaxis()  # depth positive down, drawn down
+    axis.xaxis.set_major_formatter(mdates.DateFormatter('%H:%M', tz=timezone.utc))
+    axis.set_xlabel(f'time (UTC, {utc(holds[0]["start"]).strftime("%Y-%m-%d")})')
+    axis.set_ylabel('depth (m, down)')
+    axis.set_title(title or 'holds of the day')
+    axis.grid(alpha=0.3)
+    axis.legend(loc='best', fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def report_day(path, out=None, title=None, as_json=False):
+    """Print a day's holds and write its figure; return the exit status."""
+    try:
+        holds = read_holds(path)
+    except (ValueError, OSError) as error:
+        print(f'error: {error}', file=sys.stderr)
+        return 2
+    if not holds:
+        print(f'error: {path}: no holds in it', file=sys.stderr)
+        return 2
+    summary = day_summary(holds)
+    if as_json:
+        print(json.dumps(summary, sort_keys=True))
+    else:
+        print(f'== {path}')
+        for key, value in summary.items():
+            print(f'  {key:<22} {value:.6g}' if isinstance(value, float)
+                  else f'  {key:<22} {value}')
+        for hold in holds:
+            depth = '-' if hold['mean_depth'] is None else (
+                f'{hold["mean_depth"]:.3f} ± {hold["std_depth"]:.3f} m')
+            settled = '' if hold['settled'] is None else (
+                f', settled after {hold["settled"] - hold["start"]:.1f} s')
+            print(f'  {utc_text(hold["start"])} plan {hold["plan"]} segment {hold["segment"]}: '
+                  f'{hold["end"] - hold["start"]:.1f} s at {depth} (target '
+                  f'{hold["target_depth"]:g} m, {hold["samples"]} readings), ended '
+                  f'{hold["ended"]}{settled}')
+    folder = Path(path) if Path(path).is_dir() else Path(path).parent
+    out = Path(out) if out else folder
+    figure = out / 'holds.png'
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        plot_day(holds, str(figure), title or f'holds: {folder.name}')
+    except OSError as error:
+        print(f'error: cannot write {figure}: {error.strerror}', file=sys.stderr)
+        return 2
+    print(f'figure: {figure}', file=sys.stderr if as_json else sys.stdout)
+    return 0
+
+
 def main(argv=None):
     """Command-line entry point; returns the exit status."""
     parser = argparse.ArgumentParser(prog='python -m tether_mpc.tools.report',
                                      description='Summary metrics and figures of recorded runs.')
-    parser.add_argument('runs', nargs='+', help='run folder or bag folder')
+    parser.add_argument('runs', nargs='*', help='run folder or bag folder')
+    parser.add_argument('--day', help='a day folder of hold files, or its holds.csv or '
+                        'holds.nc: plot the holds of that day instead')
     parser.add_argument('--label', action='append', default=[],
                         help='label of each run in the figure (default: its controller)')
     parser.add_argument('--out', help='folder for report.png (default: the first run folder)')
     parser.add_argument('--title', help='figure title')
     parser.add_argument('--json', action='store_true', help='print the summaries as JSON')
     args = parser.parse_args(argv)
+    if args.day is not None:
+        if args.runs:
+            parser.error('--day takes no run folders')
+        return report_day(args.day, args.out, args.title, args.json)
+    if not args.runs:
+        parser.error('give run folders, or --day')
     loaded = []
     for index, path in enumerate(args.runs):
         try:
