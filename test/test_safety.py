@@ -14,6 +14,7 @@
 
 """The safety layer between the controller and the motor (no ROS)."""
 
+import json
 import math
 
 import numpy as np
@@ -28,6 +29,8 @@ from tether_mpc.core.safety import MAX_PREVIEW_LENGTH
 from tether_mpc.core.safety import NO_DEPTH
 from tether_mpc.core.safety import OPERATOR
 from tether_mpc.core.safety import OVERRUN
+from tether_mpc.core.safety import parse_safety
+from tether_mpc.core.safety import safety_state
 from tether_mpc.core.safety import SafetyGuard
 from tether_mpc.core.safety import SafetySettings
 from tether_mpc.core.safety import STALL
@@ -252,3 +255,26 @@ def test_a_cable_out_not_known_holds_paying_out_only_and_the_limit_counts_from_t
     safety.applied(500.0, 0.8)  # +0.2 m: past max_cable_out from the new count
     assert safety.cable_out == pytest.approx(6.0)
     assert safety.limit(0.1, 500.0) == (0.0, CABLE)
+
+
+def test_the_safety_state_the_stepper_sends_is_what_every_reader_takes():
+    sent = safety_state(OPERATOR, True, (OPERATOR, CABLE), True, released=[])
+    assert parse_safety(json.dumps(sent)) == {'state': OPERATOR, 'latched': True,
+                                              'stopped': True, 'holds': [OPERATOR, CABLE]}
+    assert safety_state(None, False, (), False)['state'] == 'ok'
+    # The older, shorter form (a planner's test publishes it) still reads: stopped as latched.
+    assert parse_safety('{"state": "stall or slack", "latched": true}')['stopped'] is True
+
+
+@pytest.mark.parametrize('text, reason', [
+    ('{"latched": "yes", "state": "ok"}', 'latched must be true or false'),
+    ('{"state": 1, "latched": true}', 'state text'),
+    ('{"state": "ok", "latched": false, "stopped": 0}', 'stopped must be true or false'),
+    ('{"state": "ok", "latched": false, "holds": "all"}', 'holds must be a list of text'),
+    ('[' * 5000, 'too long'),
+    ('[1, 2]', 'must be a JSON object'),
+    ('{"state": ', 'not JSON'),
+])
+def test_a_malformed_safety_state_is_refused_with_the_reason(text, reason):
+    with pytest.raises(ValueError, match=reason):
+        parse_safety(text)

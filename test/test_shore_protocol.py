@@ -16,7 +16,10 @@
 
 import json
 
+import numpy as np
 import pytest
+from tether_mpc.core.holds import HoldStatistics
+from tether_mpc.core.holds import parse_hold_event
 from tether_mpc.core.node_settings import MqttSettings
 from tether_mpc.core.node_settings import ShoreLinkSettings
 from tether_mpc.core.settings import DepthEnvelope
@@ -26,7 +29,8 @@ from tether_mpc.core.shore_protocol import check_fresh
 from tether_mpc.core.shore_protocol import command_payload
 from tether_mpc.core.shore_protocol import CommandRefused
 from tether_mpc.core.shore_protocol import encode
-from tether_mpc.core.shore_protocol import HoldScore
+from tether_mpc.core.shore_protocol import hold_event
+from tether_mpc.core.shore_protocol import hold_scores
 from tether_mpc.core.shore_protocol import missing
 from tether_mpc.core.shore_protocol import parse_command
 from tether_mpc.core.shore_protocol import parse_topic
@@ -171,14 +175,25 @@ def test_a_reply_names_the_command_it_answers():
     assert (answer['sender'], answer['cmd_seq'], answer['accepted']) == ('operator', 7, False)
 
 
-def test_a_hold_is_scored_from_the_depths_measured_during_it():
-    hold = HoldScore(plan=1, segment=2, target=2.0, start=10.0)
-    for now, depth in ((10.0, 2.1), (11.0, 1.9), (12.0, 2.0), (12.5, float('nan'))):
-        hold.add(now, depth)
-    scores = hold.scores(13.0)
-    assert scores['n'] == 3 and scores['s'] == 3.0
-    assert scores['mse'] == pytest.approx((0.01 + 0.01 + 0.0) / 3)
-    assert scores['max_abs'] == pytest.approx(0.1) and scores['mean'] == pytest.approx(0.0)
+def test_a_hold_is_scored_from_the_planners_figures_of_the_depths_measured_during_it():
+    depths = np.array([2.1, 1.9, 2.0, 2.05])
+    statistics = HoldStatistics()
+    for depth in depths:
+        statistics.add(depth)
+    hold = {'event': 'hold', 'plan': 1, 'segment': 2, 'source': 'cast_plan',
+            'target_depth': 2.0, 'start': 10.0, 'end': 13.0, 'settled': 12.0, 'settle': True,
+            'ended': 'settled', 'time': 5.0, **statistics.summary()}
+    scores = hold_scores(parse_hold_event(json.dumps(hold)))
+    errors = depths - 2.0
+    assert scores['n'] == 4 and scores['s'] == 3.0 and scores['settled'] == 2.0
+    assert scores['mse'] == pytest.approx(np.mean(errors ** 2))
+    assert scores['mean'] == pytest.approx(np.mean(errors))
+    assert scores['max_abs'] == pytest.approx(0.1) and scores['ended'] == 'settled'
+    ended = hold_event('hold_ended', 3, NOW, hold, scores)
+    assert (ended['plan'], ended['seg'], ended['target']) == (1, 2, 2.0)
+    none = hold_scores(dict(hold, samples=0, mean_depth=None, std_depth=None, min_depth=None,
+                            max_depth=None, settled=None))
+    assert none['mse'] is None and none['n'] == 0 and none['settled'] is None
 
 
 def test_gaps_are_found_from_the_sequence_numbers():

@@ -44,6 +44,8 @@ are not ROS or wall-clock time (a bag's receive stamps are, and need converting)
 import json
 import math
 
+from .json_text import json_object
+
 from .trajectory import DONE
 from .trajectory import HOLDING
 from .trajectory import MOVING
@@ -149,16 +151,7 @@ def parse_cast_state(text):
         With a short reason, if the text is not a well-formed cast state.
 
     """
-    if not isinstance(text, str):
-        raise ValueError('cast state must be text')
-    if len(text) > MAX_TEXT_LENGTH:
-        raise ValueError(f'cast state too long ({len(text)} > {MAX_TEXT_LENGTH} characters)')
-    try:
-        state = json.loads(text)
-    except (ValueError, RecursionError):
-        raise ValueError('cast state is not JSON') from None
-    if not isinstance(state, dict):
-        raise ValueError('cast state must be a JSON object')
+    state = json_object(text, 'cast state', MAX_TEXT_LENGTH)
     name = state.get('state')
     if name not in STATES:
         raise ValueError(f'unknown cast state {name!r:.40} (known: {", ".join(STATES)})')

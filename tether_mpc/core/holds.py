@@ -43,6 +43,7 @@ ValueError and a short reason.
 import json
 import math
 
+from .json_text import json_object
 from .trajectory import HOLDING
 from .trajectory import MOVING
 
@@ -420,12 +421,4 @@ def parse_hold_event(text):
         With a short reason, if the text is not a well-formed hold event.
 
     """
-    if not isinstance(text, str):
-        raise ValueError('hold event must be text')
-    if len(text) > MAX_TEXT_LENGTH:
-        raise ValueError(f'hold event too long ({len(text)} > {MAX_TEXT_LENGTH} characters)')
-    try:
-        event = json.loads(text)
-    except (ValueError, RecursionError):
-        raise ValueError('hold event is not JSON') from None
-    return check_hold_event(event)
+    return check_hold_event(json_object(text, 'hold event', MAX_TEXT_LENGTH))

@@ -31,6 +31,7 @@ import math
 
 import numpy as np
 
+from .json_text import json_object
 from .settings import setting
 from .settings import Settings
 from .supervision import PublisherSettings
@@ -94,6 +95,61 @@ def check_depth(depth):
         raise ValueError(f'depth {depth!r:.40} m is not a plausible reading ({low:g} .. '
                          f'{high:g} m)')
     return float(depth)
+
+
+# Longest winch/safety text read (a real one is about 100 characters).
+MAX_SAFETY_TEXT = 1024
+
+
+def safety_state(hold, latched, holds, stopped, released=None):
+    """
+    Build the ``winch/safety`` message (a dict; JSON on the topic).
+
+    Parameters
+    ----------
+    hold : str or None
+        What holds the motor first; None: nothing (``state`` is then ``'ok'``).
+    latched : bool
+        Whether that hold is latched (only the operator releases it).
+    holds : sequence of str
+        Every reason that holds the motor, the first first.
+    stopped : bool
+        Whether the motor is held whatever is commanded (not only one way).
+    released : sequence of str, optional
+        The latches a release just cleared.
+
+    """
+    state = {'state': hold or 'ok', 'latched': bool(latched), 'holds': list(holds),
+             'stopped': bool(stopped)}
+    if released is not None:
+        state['released'] = list(released)
+    return state
+
+
+def parse_safety(text):
+    """
+    Check a received ``winch/safety`` text; return ``state``, ``latched``, ``stopped``, ``holds``.
+
+    ``state`` (text, at most 200 characters kept) and ``latched`` (true or false) are required;
+    ``stopped`` defaults to ``latched`` and ``holds`` to none.
+
+    Raises
+    ------
+    ValueError
+        With a short reason, if the text is not a well-formed safety state.
+
+    """
+    safety = json_object(text, 'winch/safety', MAX_SAFETY_TEXT)
+    state, latched = safety.get('state'), safety.get('latched')
+    stopped, holds = safety.get('stopped', latched), safety.get('holds', [])
+    if not isinstance(state, str) or not isinstance(latched, bool):
+        raise ValueError('latched must be true or false, state text')
+    if not isinstance(stopped, bool):
+        raise ValueError('stopped must be true or false')
+    if not isinstance(holds, list) or not all(isinstance(h, str) for h in holds):
+        raise ValueError('holds must be a list of text')
+    return {'state': state[:200], 'latched': latched, 'stopped': stopped,
+            'holds': [h[:200] for h in holds]}
 
 
 def check_preview(values, spacing, envelope):

@@ -19,7 +19,7 @@ Everything a buoy sends or takes over MQTT is one JSON object under ``tether/<bu
 (docs/ashore.md has the picture and every field):
 
 - ``telemetry`` (buoy -> shore, retained): :func:`telemetry`, a compact summary.
-- ``event`` (buoy -> shore): a hold begun or ended (:class:`HoldScore` scores it), a safety
+- ``event`` (buoy -> shore): a hold begun or ended (:func:`hold_scores` scores it), a safety
   change.
 - ``reply`` (buoy -> shore, retained): the answer to one command, :func:`reply`.
 - ``status`` (buoy -> shore, retained; the Last Will says ``offline``).
@@ -32,7 +32,6 @@ kept across restarts by the outbox), so a reader can tell a gap from a duplicate
 message carries ``t``, UTC seconds. Pure: the standard library and the core only.
 """
 
-from dataclasses import dataclass
 import json
 import math
 import re
@@ -385,49 +384,42 @@ def reply(seq, now, command, accepted, reason='', answer=None):
     return message
 
 
-@dataclass
-class HoldScore:
+def hold_scores(hold):
     """
-    How well one hold kept its depth: the error of each measured depth against its target.
+    Score a hold the planner reported (a parsed ``hold_event``): its depths against its target.
 
-    ``target`` is m (positive down), ``start`` s; :meth:`add` takes each depth reading.
+    Returns
+    -------
+    dict
+        ``mse`` (m^2), ``mean`` (m, positive means too deep) and ``max_abs`` (m) of the
+        measured depth's error (None without readings), ``n`` (readings), ``s`` (the hold's
+        length, s), ``ended`` (``time``, ``settled``, ``interrupted``) and ``settled`` (s from
+        the hold's start until the depth settled; None if it did not, or was not asked to).
+
     """
-
-    plan: int
-    segment: int
-    target: float
-    start: float
-    samples: int = 0
-    total: float = 0.0
-    squares: float = 0.0
-    worst: float = 0.0
-    last: float = None
-
-    def add(self, now, depth):
-        """Take a measured depth (m) at ``now`` (s)."""
-        if not math.isfinite(depth):
-            return
-        error = depth - self.target
-        self.samples += 1
-        self.total += error
-        self.squares += error * error
-        self.worst = max(self.worst, abs(error))
-        self.last = now
-
-    def scores(self, now):
-        """Return ``mse`` (m^2), ``mean`` and ``max_abs`` (m), ``n`` (samples), ``s`` (s)."""
-        n = self.samples
-        return {'mse': round(self.squares / n, 9) if n else None,
-                'mean': round(self.total / n, 6) if n else None,
-                'max_abs': round(self.worst, 6) if n else None, 'n': n,
-                's': round(max(now - self.start, 0.0), 3)}
+    n, target = hold['samples'], hold['target_depth']
+    scores = {'mse': None, 'mean': None, 'max_abs': None, 'n': n,
+              's': round(max(hold['end'] - hold['start'], 0.0), 3), 'ended': hold['ended'],
+              'settled': (None if hold['settled'] is None
+                          else round(hold['settled'] - hold['start'], 3))}
+    if n:
+        mean = hold['mean_depth'] - target
+        scores.update(mse=round(hold['std_depth'] ** 2 + mean ** 2, 9), mean=round(mean, 6),
+                      max_abs=round(max(abs(hold['max_depth'] - target),
+                                        abs(hold['min_depth'] - target)), 6))
+    return scores
 
 
 def hold_event(kind, seq, now, hold, scores=None):
-    """Build a ``hold_begun`` or ``hold_ended`` event of ``hold`` (a :class:`HoldScore`)."""
+    """
+    Build a ``hold_begun`` or ``hold_ended`` event of ``hold``.
+
+    ``hold`` is a parsed ``cast_state`` (for a hold begun) or ``hold_event`` (ended): both
+    carry ``plan``, ``segment`` and ``target_depth``.
+    """
     message = {'seq': int(seq), 't': round(float(now), TIME_DECIMALS), 'event': kind,
-               'plan': hold.plan, 'seg': hold.segment,
-               'target': _round(hold.target, DEPTH_DECIMALS)}
+               'plan': hold['plan'], 'seg': hold['segment'],
+               'target': _round(hold['target_depth'], DEPTH_DECIMALS)}
     if scores is not None:
         message['scores'] = scores
     return message

@@ -66,6 +66,7 @@ from ..core.safety import check_depth
 from ..core.safety import check_preview
 from ..core.safety import contested_reason
 from ..core.safety import NO_DEPTH  # one name for the state, as winch/safety has it
+from ..core.safety import parse_safety
 from ..core.settings import DepthEnvelope
 from ..core.settings import WinchLimits
 from ..core.stepper import pulse_rate_to_speed
@@ -160,13 +161,11 @@ class DmcControllerNode(SettingsNode):
 
     def on_safety(self, message):
         try:
-            state = json.loads(message.data)
-            stopped, reason = state['stopped'], state['state']
-            if not isinstance(stopped, bool) or not isinstance(reason, str):
-                raise ValueError('state must be text and stopped true or false')
-        except (ValueError, TypeError, KeyError, RecursionError) as error:
+            state = parse_safety(message.data)
+        except ValueError as error:
             self.warnings.warn('safety', f'winch/safety refused: {error!r:.80}')
             return
+        stopped, reason = state['stopped'], state['state']
         self.held_by = reason if stopped else None
         self.one_way_hold = not stopped and reason != 'ok'
 

@@ -51,6 +51,7 @@ from .settings_node import StartupError
 from .trajectory_publisher import plan_digest
 from ..core.cast_state import parse_cast_state
 from ..core.holds import parse_hold_event
+from ..core.json_text import json_object
 from ..core.mission import Inputs
 from ..core.mission import MissionError
 from ..core.mission import MissionRunner
@@ -62,29 +63,17 @@ from ..core.mission import SENSOR
 from ..core.mission import STOPPING
 from ..core.node_settings import NODE_SETTINGS
 from ..core.node_settings import StateSettings
+from ..core.safety import parse_safety
 from ..io.daily import append_hold
 from ..io.missions import load_mission
 from ..io.missions import MAX_MISSION_CHARS
 from ..io.missions import parse_mission_text
 from ..io.state_store import StateFile
 
-# Longest winch/safety, command_result or hold_event text read (real ones: < 1000).
+# Longest command_result text read (real ones: < 1000).
 MAX_TEXT = 4096
 # How often the graph is asked whether the planner listens on cast_plan, s.
 GRAPH_PERIOD = 0.5
-
-
-def _json_object(text, what):
-    """Return the JSON object of a text message; raise ValueError with a short reason."""
-    if len(text) > MAX_TEXT:
-        raise ValueError(f'{what} longer than {MAX_TEXT} characters')
-    try:
-        value = json.loads(text)
-    except (ValueError, RecursionError):
-        raise ValueError(f'{what} is not JSON') from None
-    if not isinstance(value, dict):
-        raise ValueError(f'{what} is not a JSON object')
-    return value
 
 
 class MissionNode(SettingsNode):
@@ -168,19 +157,16 @@ class MissionNode(SettingsNode):
 
     def on_safety(self, message):
         try:
-            safety = _json_object(message.data, 'winch/safety')
-            if not isinstance(safety.get('latched'), bool) or not isinstance(
-                    safety.get('state'), str):
-                raise ValueError('latched must be true or false, state text')
+            safety = parse_safety(message.data)
         except ValueError as error:
             self.warnings.warn('safety', f'winch/safety refused ({error}): '
                                f'{message.data[:80]!r}')
             return
-        self.safety = {'latched': safety['latched'], 'state': safety['state'][:200]}
+        self.safety = {'latched': safety['latched'], 'state': safety['state']}
 
     def on_result(self, message):
         try:
-            answer = _json_object(message.data, 'command_result')
+            answer = json_object(message.data, 'command_result', MAX_TEXT)
             if not isinstance(answer.get('node'), str) or not isinstance(
                     answer.get('command'), str) or not isinstance(answer.get('accepted'), bool):
                 raise ValueError('node, command text and accepted true or false expected')

@@ -56,10 +56,14 @@ from .settings_node import StartupError
 from .trajectory_publisher import plan_digest
 from .winch_command import TAKER
 from ..core.cast_state import parse_cast_state
+from ..core.holds import HOLD
+from ..core.holds import parse_hold_event
+from ..core.json_text import json_object
 from ..core.node_settings import MqttSettings
 from ..core.node_settings import NODE_SETTINGS
 from ..core.node_settings import ShoreLinkSettings
 from ..core.safety import check_depth
+from ..core.safety import parse_safety
 from ..core.settings import DepthEnvelope
 from ..core.settings import WinchLimits
 from ..core.shore_protocol import CAST
@@ -73,7 +77,7 @@ from ..core.shore_protocol import DEPTH
 from ..core.shore_protocol import encode
 from ..core.shore_protocol import EVENT
 from ..core.shore_protocol import hold_event
-from ..core.shore_protocol import HoldScore
+from ..core.shore_protocol import hold_scores
 from ..core.shore_protocol import parse_command
 from ..core.shore_protocol import REPLY
 from ..core.shore_protocol import reply
@@ -114,13 +118,10 @@ def default_outbox_path(buoy):
 
 def _json_object(text):
     """Return the JSON object of a ROS text message, or None for anything else."""
-    if len(text) > MAX_ROS_TEXT:
-        return None
     try:
-        value = json.loads(text)
-    except (ValueError, RecursionError):
+        return json_object(text, 'message', MAX_ROS_TEXT)
+    except ValueError:
         return None
-    return value if isinstance(value, dict) else None
 
 
 def _trimmed(answer):
@@ -186,7 +187,7 @@ class ShoreLinkNode(SettingsNode):
         self.cast = None
         self.safety = None
         self.controller = None
-        self.hold = None  # HoldScore of the hold in progress
+        self.hold = None  # (plan, segment) of the hold in progress, to say it began once
         self._pending = []  # commands published on ROS, waiting for their node's answer
         self._command_pubs = {
             'depth_command': self.create_publisher(Float64, 'depth_command', COMMAND_QOS),
@@ -199,6 +200,7 @@ class ShoreLinkNode(SettingsNode):
         self.create_subscription(String, 'winch/safety', self.on_safety, LATCHED_QOS)
         self.create_subscription(String, 'controller_status', self.on_controller, LATCHED_QOS)
         self.create_subscription(String, 'command_result', self.on_result, RESULT_QOS)
+        self.create_subscription(String, 'hold_event', self.on_hold_event, RESULT_QOS)
         self._telemetry_timer = self.create_timer(shore.telemetry_period, self.send_telemetry)
         self.create_timer(PUMP_PERIOD, self.pump)
         self.link.start()
@@ -244,8 +246,6 @@ class ShoreLinkNode(SettingsNode):
         if depth is None:
             return
         self.depth = depth
-        if self.hold is not None:
-            self.hold.add(now_seconds(self), depth)
 
     def on_setpoint(self, message):
         setpoint = self._checked_depth(message, 'depth_setpoint')
@@ -259,28 +259,32 @@ class ShoreLinkNode(SettingsNode):
             self.warnings.warn('cast_state', f'cast_state refused: {error}')
             return
         self.cast = state
-        now = now_seconds(self)
-        hold = self.hold
-        same = (hold is not None and state['state'] == HOLDING
-                and (hold.plan, hold.segment) == (state['plan'], state['segment']))
-        if hold is not None and not same:
-            self.hold = None
-            scores = hold.scores(now)
+        key = (state['plan'], state['segment']) if state['state'] == HOLDING else None
+        if key is not None and key != self.hold:
+            self._queue(EVENT, lambda seq, _: encode(hold_event('hold_begun', seq, time.time(),
+                                                                state)))
+        self.hold = key
+
+    def on_hold_event(self, message):
+        # The planner scores every hold from the depths it heard: one place for hold figures.
+        try:
+            hold = parse_hold_event(message.data)
+        except ValueError as error:
+            self.warnings.warn('hold_event', f'hold_event refused: {error}')
+            return
+        if hold['event'] == HOLD:
+            scores = hold_scores(hold)
             self._queue(EVENT, lambda seq, _: encode(hold_event('hold_ended', seq, time.time(),
                                                                 hold, scores)))
-        if state['state'] == HOLDING and not same:
-            self.hold = HoldScore(state['plan'], state['segment'], state['target_depth'], now)
-            begun = self.hold
-            self._queue(EVENT, lambda seq, _: encode(hold_event('hold_begun', seq, time.time(),
-                                                                begun)))
 
     def on_safety(self, message):
-        safety = _json_object(message.data)
-        if safety is None or not isinstance(safety.get('state'), str):
-            self.warnings.warn('safety', 'winch/safety refused: not a JSON object with a state')
+        try:
+            safety = parse_safety(message.data)
+        except ValueError as error:
+            self.warnings.warn('safety', f'winch/safety refused: {error}')
             return
         old = self.safety
-        self.safety = {'state': safety['state'][:120], 'latched': bool(safety.get('latched'))}
+        self.safety = {'state': safety['state'][:120], 'latched': safety['latched']}
         if old != self.safety:
             self._queue(EVENT, lambda seq, _: encode(safety_event(seq, time.time(), safety)))
 

@@ -77,6 +77,7 @@ from ..core.restart import WRITE_PERIOD
 from ..core.safety import BOARD
 from ..core.safety import check_depth
 from ..core.safety import contested_reason
+from ..core.safety import safety_state
 from ..core.settings import DepthEnvelope
 from ..core.settings import WinchLimits
 from ..core.stepper import speed_to_pulse_rate
@@ -266,10 +267,8 @@ class StepperPfmNode(SettingsNode):
                                          if hold in self.driver.latches else ''))
         self.hold = hold
         self.published_holds = holds
-        state = {'state': hold or 'ok', 'latched': hold in self.driver.latches,
-                 'holds': list(self.driver.holding), 'stopped': self.driver.stopped}
-        if released is not None:
-            state['released'] = list(released)
+        state = safety_state(hold, hold in self.driver.latches, self.driver.holding,
+                             self.driver.stopped, released)
         self.safety_pub.publish(String(data=json.dumps(state)))
 
     def _check_publishers(self, now):

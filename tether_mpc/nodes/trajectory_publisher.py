@@ -39,7 +39,6 @@ from then, the same plan number, a new preview at once.
 """
 
 import hashlib
-import json
 import math
 import time
 
@@ -70,6 +69,7 @@ from ..core.restart import planner_state
 from ..core.restart import recovery_plan
 from ..core.restart import recovery_source
 from ..core.restart import RestartSettings
+from ..core.safety import parse_safety
 from ..core.settings import DepthEnvelope
 from ..core.settings import WinchLimits
 from ..core.supervision import PublisherSettings
@@ -84,8 +84,6 @@ from ..io.state_store import StateFile
 
 # What a hostile plan can raise besides CastPlanError: still a refusal, never a crash.
 PLAN_ERRORS = (ValueError, ArithmeticError, LookupError, TypeError, RecursionError)
-# Longest winch/safety message taken (a real one is about 40 characters).
-MAX_SAFETY_TEXT = 1024
 
 
 def plan_digest(text):
@@ -278,15 +276,11 @@ class TrajectoryPublisherNode(SettingsNode):
 
     def on_safety(self, message):
         try:
-            if len(message.data) > MAX_SAFETY_TEXT:
-                raise ValueError('too long')
-            safety = json.loads(message.data)
-            latched = safety['latched']
-            if not isinstance(latched, bool) or not isinstance(safety['state'], str):
-                raise ValueError('latched must be true or false, state text')
-        except (ValueError, TypeError, KeyError, RecursionError) as error:
+            safety = parse_safety(message.data)
+        except ValueError as error:
             self.warnings.warn('safety', f'winch/safety refused ({error}): {message.data[:80]!r}')
             return
+        latched = safety['latched']
         if latched and not self.safety_latched:
             self.safety_latched = True
             self._pause(now_seconds(self), safety['state'])
