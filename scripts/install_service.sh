@@ -24,7 +24,9 @@ the buoy (SIGINT to start_buoy.sh: the motor first), then the recorder.
   defaults state/ (--state-dir), data/ (--data-dir), bags/ (--bags).
 --mission M.yaml is checked and referenced by its absolute path (its casts may be files
   next to it). --user USER runs the units as USER (default: the user running this, or
-  SUDO_USER). --unit-dir DIR: where the units go (default /etc/systemd/system).
+  SUDO_USER). --unit-dir DIR: where the units go (default /etc/systemd/system); a folder
+  systemd does not read units from gets them all the same, and the commands that install them.
+  Nothing is written (neither units nor service/params.yaml) unless parameters and mission pass.
 --enable: systemctl daemon-reload and enable tether-NS.target, where systemd runs.
 EOF_USAGE
     exit 2
@@ -66,11 +68,12 @@ absolute_file() { echo "$(cd "$(dirname "$1")" && pwd)/$(basename "$1")"; }
 absolute_dir() { mkdir -p "$1" && (cd "$1" && pwd); }
 params="$(absolute_file "$params")"
 [ -z "$mission" ] || mission="$(absolute_file "$mission")"
-out="$(absolute_dir "${out:-/var/lib/tether_mpc/$namespace}")" || fail "cannot make $out"
-state_dir="$(absolute_dir "${state_dir:-$out/state}")" || fail "cannot make $state_dir"
-data_dir="$(absolute_dir "${data_dir:-$out/data}")" || fail "cannot make $data_dir"
-bags="$(absolute_dir "${bags:-$out/bags}")" || fail "cannot make $bags"
-mkdir -p "$out/logs"
+# The folders' absolute paths, none made yet: nothing is written until every check has passed.
+out="$(realpath -ms -- "${out:-/var/lib/tether_mpc/$namespace}")"
+state_dir="$(realpath -ms -- "${state_dir:-$out/state}")"
+data_dir="$(realpath -ms -- "${data_dir:-$out/data}")"
+bags="$(realpath -ms -- "${bags:-$out/bags}")"
+unit_dir="$(realpath -ms -- "$unit_dir")"
 
 tether_select_executables || exit 1
 for name in recorder mission; do
@@ -78,16 +81,20 @@ for name in recorder mission; do
         "$TETHER_LIB" >&2; exit 1; }
 done
 yaml_text() { local q="'"; echo "'${1//$q/$q$q}'"; }
-# The parameters the recorder and the mission node run with, checked as the nodes check them.
-# In a folder of its own: start_buoy.sh writes its own run's parameters into $out.
-"$TETHER_PY" -m tether_mpc.tools.prepare --out "$out/service" --params "$params" \
+# The parameters the recorder and the mission node run with, checked as the nodes check them,
+# then the mission against them: both in a scratch folder, so that a refusal leaves an installed
+# buoy's service/params.yaml (which its units read at every restart) as it was.
+checked="$(mktemp -d)" || fail "cannot make a scratch folder: nothing written"
+new=""
+trap 'rm -rf -- "$checked" "$new"' EXIT
+"$TETHER_PY" -m tether_mpc.tools.prepare --out "$checked" --params "$params" \
     --set "/**.state_dir=$(yaml_text "$state_dir")" --set recorder.split=cast \
     --set "recorder.output=$(yaml_text "$bags")" \
     --set "mission.mission_file=$(yaml_text "$mission")" \
     --set "mission.data_dir=$(yaml_text "$data_dir")" >/dev/null ||
     fail "parameters refused (above): nothing written"
 if [ -n "$mission" ]; then
-    "$TETHER_PY" - "$mission" "$out/service/params.yaml" <<'PY' || fail "mission refused: nothing written"
+    "$TETHER_PY" - "$mission" "$checked/params.yaml" <<'PY' || fail "mission refused: nothing written"
 import sys
 from tether_mpc.core.mission import MissionError
 from tether_mpc.io.missions import load_mission
@@ -99,6 +106,18 @@ except (MissionError, ValueError) as error:
     sys.exit(f'error: {error}')
 PY
 fi
+
+out="$(absolute_dir "$out")" || fail "cannot make $out"
+state_dir="$(absolute_dir "$state_dir")" || fail "cannot make $state_dir"
+data_dir="$(absolute_dir "$data_dir")" || fail "cannot make $data_dir"
+bags="$(absolute_dir "$bags")" || fail "cannot make $bags"
+mkdir -p "$out/logs" "$out/service"
+# In a folder of its own: start_buoy.sh writes its own run's parameters into $out. Replaced by a
+# rename in that folder: a unit (re)starting meanwhile reads the old file or the new, never half.
+new="$(mktemp "$out/service/.params.yaml.XXXXXX")"
+cp --preserve=mode "$checked/params.yaml" "$new"
+mv -f "$new" "$out/service/params.yaml"
+new=""
 if [ "$(id -u)" = 0 ] && [ "$user" != root ]; then
     chown -R "$user" "$out" "$state_dir" "$data_dir" "$bags"
 fi
@@ -110,8 +129,8 @@ buoy_options=(--namespace "$namespace" --params "$out/service/params.yaml" --out
 [ "$no_sim_plant" = 0 ] || buoy_options+=(--no-sim-plant)
 node_args="--ros-args --params-file $out/service/params.yaml -r __ns:=/$namespace"
 
-# common DESCRIPTION IDENTIFIER [UNIT_LINE]: the [Unit] and [Service] lines every unit of the
-# buoy has (UNIT_LINE: its order among them).
+# common DESCRIPTION IDENTIFIER [UNIT_LINES]: the [Unit] and [Service] lines every unit of the
+# buoy has (UNIT_LINES: its order among them, one line or more).
 common() {
     cat <<EOF_UNIT
 [Unit]
@@ -185,8 +204,12 @@ WantedBy=$unit.target
 EOF_UNIT
 } >"$staging/$unit-recorder.service"
 {
-    # Started after the buoy, stopped before it.
-    common "tether_mpc buoy $namespace: mission" "$unit-mission" "After=$unit-buoy.service"
+    # Started after the buoy, stopped before it. Its slots are wall-clock UTC: it waits for the
+    # clock's sync, where a service provides time-sync.target (systemd-time-wait-sync.service,
+    # chrony-wait.service); without one the target is reached at once.
+    common "tether_mpc buoy $namespace: mission" "$unit-mission" "After=$unit-buoy.service
+After=time-sync.target
+Wants=time-sync.target"
     cat <<EOF_UNIT
 ExecStart=$TETHER_LIB/mission $node_args
 KillSignal=SIGINT
@@ -209,24 +232,43 @@ echo "install_service: wrote $staging/$unit.target and $unit-{buoy,recorder,miss
 echo "  parameters $out/service/params.yaml; state $state_dir; data $data_dir; bags $bags"
 [ -z "$mission" ] || echo "  mission $mission"
 
-if [ "$staging" != "$unit_dir" ]; then
-    echo "install_service: cannot write $unit_dir: as root, run:"
-    echo "  cp $staging/$unit.target $staging/$unit-*.service $unit_dir/"
-    echo "  systemctl daemon-reload && systemctl enable --now $unit.target"
-    exit 0
-fi
-if [ "$enable" = 1 ]; then
+# systemd_folder DIR: true if the system manager reads units from DIR (systemd.unit(5)); not a
+# user's folder either: these units are system units (User=, WantedBy=multi-user.target).
+systemd_folder() {
+    local dir folder
+    dir="$(realpath -m -- "$1")"
+    for folder in /etc/systemd/system /run/systemd/system /usr/local/lib/systemd/system \
+        /usr/lib/systemd/system /lib/systemd/system; do
+        [ "$(realpath -m -- "$folder")" != "$dir" ] || return 0
+    done
+    return 1
+}
+start="systemctl daemon-reload && systemctl enable --now $unit.target"
+install_dir="$unit_dir"
+systemd_folder "$unit_dir" || install_dir=/etc/systemd/system
+if [ "$staging" != "$install_dir" ]; then
+    # Units where systemd does not look start nothing: say how to put them where it does.
+    if [ "$staging" != "$unit_dir" ]; then
+        echo "install_service: cannot write $unit_dir: as root, run:"
+    else
+        [ "$enable" = 0 ] || not_enabled=": not enabled"
+        echo "install_service: systemd does not read units from $unit_dir${not_enabled:-}:" \
+            "to install them, as root, run:"
+    fi
+    echo "  cp $staging/$unit.target $staging/$unit-*.service $install_dir/"
+    echo "  $start"
+elif [ "$enable" = 1 ]; then
     if [ ! -d /run/systemd/system ]; then
         echo "install_service: systemd is not running here: not enabled. Where it runs:"
-        echo "  systemctl daemon-reload && systemctl enable --now $unit.target"
+        echo "  $start"
     elif [ "$(id -u)" != 0 ]; then
         echo "install_service: not root: not enabled. As root, run:"
-        echo "  systemctl daemon-reload && systemctl enable --now $unit.target"
+        echo "  $start"
     else
         systemctl daemon-reload
         systemctl enable "$unit.target"
         echo "install_service: enabled; start it now with: systemctl start $unit.target"
     fi
 else
-    echo "To start it at boot: systemctl daemon-reload && systemctl enable --now $unit.target"
+    echo "To start it at boot: $start"
 fi

@@ -9,10 +9,13 @@ Send a depth command, a cast plan, a tare, an operator stop or a mission to a ru
 and wait for the answer of the node that takes it (on command_result).
 
   scripts/send.sh [--namespace NS] (--depth M | --cast CAST.yaml | --tare | --stop | --release
-                  | --mission MISSION.yaml | --stop-mission) [--wait] [--timeout S]
+                  | --mission MISSION.yaml | --stop-mission | --mission-state) [--wait]
+                  [--timeout S]
 
 --mission checks the mission file (its cast files inlined) and sends it to the mission node;
---stop-mission ends the running mission after its current cast.
+--stop-mission ends the running mission after its current cast; --mission-state prints the
+mission node's mission_state (JSON: state, next slot and time, the cast under way, the last
+result, counts) and sends nothing.
 
 Exit 0 only when the node that takes the command confirmed it; 1 when it refused, nobody
 listened or no answer came within --timeout (default 10 s). --wait prints the cast state

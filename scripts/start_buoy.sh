@@ -14,7 +14,8 @@ Start one buoy's stack (simulated plant, the emulated boards, or the boards), un
                         [--no-recorder] [--no-mission] [--log-stdout]
 
 Then, from another shell: scripts/send.sh [--namespace NS] --depth 2.0 (or --cast FILE).
-Logs go to DIR/logs (default DIR: out/buoys/<namespace>); one bag per cast to
+Logs go to DIR/logs (default DIR: out/buoys/<namespace>; a previous run's, if any, are moved to
+DIR/logs-<UTC yyyymmdd-HHMMSS> first, the newest 10 kept); one bag per cast to
 DIR/bags/<YYYY-MM-DD>/<HHMMSS>-plan<N> (the recorder's split cast; recorder.max_total_size and
 recorder.min_free_space bound them). The state kept across restarts goes to --state-dir
 (default DIR/state), the daily hold files to --data-dir (default DIR/data).
@@ -89,6 +90,8 @@ if missing:
 PY
     fi
 fi
+# A restart by hand into the same folder keeps what the last run logged (a crash's story).
+stack_keep_logs 10 || exit 1
 stack_trap_interrupt
 stack_start_nodes
 ns_flag=""

@@ -56,8 +56,10 @@ def one_process(request):
 
     Every test that starts the five nodes takes it, but for those that kill or time one node
     alone (one process has no such node to kill) and, to keep the suite within its time, the
-    pause-and-release, release-from-rest and two-buoy tests, whose paths in one process the
-    operator-stop, use_sim_time (a namespace) and tank-cast tests already run.
+    pause-and-release, release-from-rest, two-buoy and tank-cast tests, whose paths in one
+    process the operator-stop, use_sim_time (a namespace) and emulated-boards cast (compared
+    with offline as the tank cast is) tests already run, and the unattended mission (seven
+    processes killed at once).
     """
     return request.param
 

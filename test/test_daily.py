@@ -100,6 +100,41 @@ def test_the_netcdf_file_follows_cf(tmp_path):
         assert variables['station'].cf_role == b'timeseries_id'
 
 
+def test_each_fill_value_has_the_type_of_its_variable(tmp_path):
+    # CF and the NetCDF user guide; scipy stores a bare float as a 32-bit float.
+    append_hold(tmp_path, hold(1, settled=None, settle=False, ended='time', **NO_DEPTH))
+    with netcdf_file(tmp_path / '2026-01-01' / 'holds.nc', 'r', mmap=False) as dataset:
+        filled = {name: variable for name, variable in dataset.variables.items()
+                  if hasattr(variable, '_FillValue')}
+        assert sorted(filled) == ['depth', 'depth_max', 'depth_min', 'depth_std',
+                                  'settled_time']
+        for name, variable in filled.items():
+            fill = np.asarray(variable._FillValue)
+            # Byte order aside (the file is big-endian, an attribute read back native).
+            assert fill.dtype == variable.data.dtype.newbyteorder('='), name
+            assert fill.dtype == np.float64 and fill == FILL, name
+            assert variable[:].tolist() == [FILL], name
+
+
+def station_of(folder):
+    with netcdf_file(folder / 'holds.nc', 'r', mmap=False) as dataset:
+        return dataset.variables['station'][:].tobytes().decode('utf-8')
+
+
+def test_the_station_is_the_buoy_given_else_the_data_folder(tmp_path):
+    append_hold(tmp_path / 'b7' / 'data', hold(0), station='buoy7')
+    append_hold(tmp_path / 'b8' / 'data', hold(0), station='')  # empty: as if not given
+    append_hold(tmp_path / 'b9' / 'data', hold(0))
+    assert [station_of(tmp_path / buoy / 'data' / '2026-01-01')
+            for buoy in ('b7', 'b8', 'b9')] == ['buoy7', 'data', 'data']
+    # Each append names the station anew: the file says who wrote it last.
+    append_hold(tmp_path / 'b9' / 'data', hold(1), station='buoy9')
+    assert station_of(tmp_path / 'b9' / 'data' / '2026-01-01') == 'buoy9'
+    with pytest.raises(ValueError, match='station must be text'):
+        append_hold(tmp_path / 'b10', hold(0), station=7)
+    assert not (tmp_path / 'b10').exists()
+
+
 def test_a_row_cut_short_by_a_kill_is_skipped_and_the_next_starts_on_a_fresh_line(tmp_path):
     path = append_hold(tmp_path, hold(0))
     whole = path.read_bytes()

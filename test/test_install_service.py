@@ -109,8 +109,11 @@ def test_the_units_have_only_known_keys_and_run_the_buoy_as_the_issue_asks(tmp_p
     # Order: the recorder before the buoy (and stopped after it), the mission after it.
     assert _values(units['tether-buoy3-recorder.service'], 'Unit', 'Before') == [
         'tether-buoy3-buoy.service']
-    assert 'tether-buoy3-buoy.service' in _values(units['tether-buoy3-mission.service'],
-                                                  'Unit', 'After')
+    mission = units['tether-buoy3-mission.service']
+    assert 'tether-buoy3-buoy.service' in _values(mission, 'Unit', 'After')
+    # Its slots are wall-clock UTC: after the clock's sync, where something provides it.
+    assert 'time-sync.target' in _values(mission, 'Unit', 'After')
+    assert _values(mission, 'Unit', 'Wants') == ['time-sync.target']
     # The parameters all three run with: checked, with the folders and the mission in them.
     params = read_parameter_file(out / 'service' / 'params.yaml')
     assert params['/**']['state_dir'] == str(out / 'state')
@@ -145,7 +148,12 @@ def test_the_five_nodes_unit_verifies_too_and_without_a_mission(tmp_path):
     assert {'ROS_DOMAIN_ID=42'} <= set(_values(buoy, 'Service', 'Environment'))  # the caller's
     params = read_parameter_file(tmp_path / 'out' / 'service' / 'params.yaml')
     assert params['mission']['mission_file'] == ''  # idle until a mission comes on its topic
+    # A folder systemd does not read units from: how to install them, not how to enable them.
+    assert f'systemd does not read units from {tmp_path / "u"}: to install' in result.stdout
+    assert f'cp {tmp_path / "u"}/tether-buoy3.target {tmp_path / "u"}/tether-buoy3-*.service ' \
+        '/etc/systemd/system/' in result.stdout
     assert 'enable --now tether-buoy3.target' in result.stdout
+    assert 'To start it at boot' not in result.stdout
     _verify(tmp_path / 'u')
 
 
@@ -178,6 +186,44 @@ def test_refused_parameters_or_mission_write_no_unit(tmp_path):
     assert not (tmp_path / 'u').exists()
 
 
+def _too_deep_mission(tmp_path):
+    """Write a mission the mission node refuses (a cast past bench.yaml's 10 m); return it."""
+    mission = tmp_path / 'too_deep.yaml'
+    mission.write_text('name: too_deep\nstart: "2026-12-14T06:00:00Z"\ninterval: 3600\n'
+                       'count: 2\ncasts:\n  - plan:\n      segments:\n'
+                       '        - {depth: 25.0, hold_time: 30.0}\n        - {depth: 0.0}\n')
+    return mission
+
+
+def test_a_refused_mission_leaves_an_installed_buoy_as_it_was(tmp_path):
+    if not MISSION.exists():
+        pytest.skip('the mission example (config/missions/hourly.yaml) is not there yet')
+    units = tmp_path / 'u'
+    result = _install(tmp_path, '--mission', str(MISSION), '--unit-dir', str(units))
+    assert result.returncode == 0, result.stderr
+    service = tmp_path / 'out' / 'service'
+    before = {path: path.read_bytes() for path in [service / 'params.yaml', *units.iterdir()]}
+    result = _install(tmp_path, '--mission', str(_too_deep_mission(tmp_path)),
+                      '--unit-dir', str(units))
+    assert result.returncode == 2
+    assert 'past the maximum depth' in result.stderr, result.stderr
+    assert 'mission refused: nothing written' in result.stderr
+    # Every unit reads service/params.yaml at each restart: it still names the good mission.
+    assert {path: path.read_bytes() for path in before} == before
+    assert sorted(service.iterdir()) == [service / 'params.yaml']  # no scratch file left
+    assert sorted(p.name for p in units.iterdir()) == sorted(UNITS)
+
+
+def test_a_fresh_install_with_a_refused_mission_writes_nothing(tmp_path):
+    if not MISSION.exists():
+        pytest.skip('the mission example (config/missions/hourly.yaml) is not there yet')
+    result = _install(tmp_path, '--mission', str(_too_deep_mission(tmp_path)),
+                      '--unit-dir', str(tmp_path / 'u'))
+    assert result.returncode == 2 and 'mission refused' in result.stderr, result.stderr
+    assert not (tmp_path / 'out' / 'service' / 'params.yaml').exists()
+    assert not (tmp_path / 'out').exists() and not (tmp_path / 'u').exists()
+
+
 def test_a_unit_folder_it_cannot_write_gets_the_units_staged_and_what_to_run(tmp_path):
     blocked = tmp_path / 'file'
     blocked.write_text('')  # a file: no folder can be made under it, even by root
@@ -187,13 +233,17 @@ def test_a_unit_folder_it_cannot_write_gets_the_units_staged_and_what_to_run(tmp
     assert sorted(p.name for p in staged.iterdir()) == sorted(UNITS)
     assert f'cannot write {blocked / "units"}: as root, run:' in result.stdout
     assert f'cp {staged}/tether-buoy3.target' in result.stdout
+    assert '.service /etc/systemd/system/\n' in result.stdout  # not a folder systemd reads
 
 
-@pytest.mark.skipif(Path('/run/systemd/system').is_dir(), reason='systemd runs here: '
-                    '--enable would enable the units for real')
-def test_enable_without_a_running_systemd_says_so_and_what_to_run(tmp_path):
-    result = _install(tmp_path, '--unit-dir', str(tmp_path / 'u'), '--enable')
+def test_enable_with_units_where_systemd_does_not_look_enables_nothing_and_says_what_to_run(
+        tmp_path):
+    units = tmp_path / 'u'
+    result = _install(tmp_path, '--unit-dir', str(units), '--enable')
     assert result.returncode == 0, result.stderr
-    assert 'systemd is not running here: not enabled' in result.stdout
+    assert f'systemd does not read units from {units}: not enabled: to install them' in \
+        result.stdout
+    assert f'cp {units}/tether-buoy3.target {units}/tether-buoy3-*.service ' \
+        '/etc/systemd/system/' in result.stdout
     assert 'systemctl daemon-reload && systemctl enable --now tether-buoy3.target' in \
         result.stdout

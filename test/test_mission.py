@@ -119,7 +119,7 @@ def results(runner):
 
 def test_the_example_mission_loads_with_its_file_cast_inlined():
     loaded = load_mission(ROOT / 'config' / 'missions' / 'hourly.yaml')
-    assert loaded.slots == 24 and loaded.on_failure == 'retry_once'
+    assert loaded.slots is None and loaded.on_failure == 'retry_once'  # hourly, until stopped
     assert loaded.casts[0]['segments'][0]['depth'] == 5.0  # from config/casts/shallow.yaml
     assert loaded.quiet == ((22 * 60, 4 * 60),)
     # The text sent on the mission topic is the same mission (the node sees inline plans).
@@ -133,7 +133,7 @@ def test_the_example_mission_loads_with_its_file_cast_inlined():
     ('on_failure:', 'on_failure: again', "on_failure: 'again' is not one of"),
     ('- {from:', '  - {from: "25:00", to: "04:00"}', 'quiet[0].from: expected a UTC time'),
     ('start:', 'start: "2026-12-14T06:00:00"', 'start: '),
-    ('count:', 'count: 2.5', 'count: expected a whole number'),
+    ('# count:', 'count: 2.5', 'count: expected a whole number'),
     ('- file:', '  - file: ../casts/nowhere.yaml', 'casts[0].file: cannot read cast plan'),
 ])
 def test_a_bad_mission_file_is_refused_with_its_line_named(tmp_path, change, bad, words):
@@ -392,3 +392,11 @@ def test_progress_round_trips_and_another_missions_progress_is_refused():
     broken = dict(runner.progress(), counts='many')
     with pytest.raises(MissionError, match='not sound'):
         MissionRunner(mission(), T0, broken)
+
+
+def test_a_mission_with_every_slot_past_says_nothing_would_run():
+    past = MissionRunner(mission(count=3), T0 + 3 * 600.0 + 3600.0)
+    assert 'every slot of mission' in past.nothing_to_run()
+    assert 'nothing would run' in past.nothing_to_run()
+    assert MissionRunner(mission(count=3), T0).nothing_to_run() is None
+    assert MissionRunner(mission(count=None), T0 + 1e6).nothing_to_run() is None  # no end

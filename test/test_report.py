@@ -14,12 +14,18 @@
 
 """``report --day``: a day's holds, from the files the mission writes (no ROS)."""
 
+from datetime import datetime
+from datetime import timezone
 import json
 
+import matplotlib.pyplot as plt
 import pytest
 
 from tether_mpc.io.daily import append_hold
+from tether_mpc.io.daily import read_holds
+from tether_mpc.tools.report import day_figure
 from tether_mpc.tools.report import main
+from tether_mpc.tools.report import time_tick_labels
 
 DAY_START = 1767225600.0  # 2026-01-01T00:00:00Z
 
@@ -73,3 +79,46 @@ def test_a_folder_without_holds_exits_2(tmp_path, capsys):
     assert 'no holds in it' in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(['--day', str(tmp_path), 'out/run'])
+
+
+def hold_at(start, length, plan):
+    """Return a hold of ``length`` s from epoch ``start``, settled, its depth heard."""
+    return {'event': 'hold', 'plan': plan, 'segment': 1, 'source': 'cast', 'target_depth': 2.0,
+            'start': start, 'end': start + length, 'settled': start + 0.5 * length,
+            'settle': True, 'ended': 'settled', 'samples': 10, 'mean_depth': 2.01,
+            'std_depth': 0.02, 'min_depth': 1.97, 'max_depth': 2.05}
+
+
+def time_labels(holds):
+    figure = day_figure(holds)
+    try:
+        figure.canvas.draw()
+        return [label.get_text() for label in figure.axes[0].get_xticklabels()]
+    finally:
+        plt.close(figure)
+
+
+@pytest.mark.parametrize('starts, length, first', [
+    ([7 * 3600.0 + 1440.0 + 10.0 * index for index in range(6)], 8.0, '07:24:'),  # a minute
+    ([3600.0 * index for index in range(6)], 120.0, '00:00'),  # five hours
+    ([7200.0 * index for index in range(12)], 3600.0, '00:00'),  # past midnight
+])
+def test_the_time_ticks_of_the_day_figure_are_all_told_apart(tmp_path, starts, length, first):
+    for plan, start in enumerate(starts, 1):
+        append_hold(tmp_path, hold_at(DAY_START + start, length, plan))
+    labels = time_labels(read_holds(tmp_path / '2026-01-01'))
+    assert len(labels) >= 3 and len(set(labels)) == len(labels), labels
+    assert first in ' '.join(labels), labels
+
+
+def test_time_tick_labels_are_as_short_as_telling_them_apart_lets_them_be():
+    def ticks(*seconds):
+        return [datetime.fromtimestamp(DAY_START + 7 * 3600.0 + value, timezone.utc)
+                for value in seconds]
+
+    assert time_tick_labels(ticks(0, 600, 1200)) == ['07:00', '07:10', '07:20']
+    assert time_tick_labels(ticks(0, 10, 20)) == ['07:00:00', '07:00:10', '07:00:20']
+    assert time_tick_labels(ticks(0.0, 0.1, 0.25)) == [
+        '07:00:00.00', '07:00:00.10', '07:00:00.25']
+    assert time_tick_labels(ticks(0, 86400)) == ['01-01 07:00', '01-02 07:00']
+    assert time_tick_labels([]) == []

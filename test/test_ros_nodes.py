@@ -55,12 +55,13 @@ ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config'
 
 
-def test_tank_cast_on_the_running_stack_is_tracked_and_agrees_with_offline(
-        tmp_path, one_process):
+# As five processes only (33 s a run): in one process the emulated-boards cast compares with
+# offline the same way (see the one_process fixture).
+def test_tank_cast_on_the_running_stack_is_tracked_and_agrees_with_offline(tmp_path):
     out = tmp_path / 'run'
     result = run_cast_script('--cast', str(CONFIG / 'casts' / 'tank.yaml'), '--params',
                              str(CONFIG / 'tank.yaml'), '--out', str(out),
-                             '--start-delay', '1.5', *(['--one-process'] if one_process else []))
+                             '--start-delay', '1.5')
     assert result.returncode == 0, result.stdout + result.stderr
     online = json.loads((out / 'summary.json').read_text())
     offline = simulate(load_cast(CONFIG / 'casts' / 'tank.yaml'),

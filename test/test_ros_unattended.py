@@ -172,6 +172,8 @@ def test_a_mission_survives_every_process_killed_mid_cast(stacks, tmp_path):
     assert final['counts'] == {'done': 2, 'failed': 0, 'missed': 0, 'skipped': 0,
                                'interrupted': 1}, final
     assert final['last']['slot'] == 2 and final['last']['result'] == 'done', final
+    shown = send('unattended', '--mission-state')  # what a person on the buoy would look at
+    assert shown.returncode == 0 and json.loads(shown.stdout)['counts'] == final['counts']
 
     # Every hold heard is in the day's files, the CSV and the NetCDF alike.
     day = datetime.datetime.fromtimestamp(first, datetime.timezone.utc).strftime('%Y-%m-%d')

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 from tether_mpc.core.safety import BOTTOM
 from tether_mpc.core.safety import CABLE
+from tether_mpc.core.safety import CABLE_IN
 from tether_mpc.core.safety import CABLE_UNKNOWN
 from tether_mpc.core.safety import check_depth
 from tether_mpc.core.safety import check_preview
@@ -278,3 +279,25 @@ def test_the_safety_state_the_stepper_sends_is_what_every_reader_takes():
 def test_a_malformed_safety_state_is_refused_with_the_reason(text, reason):
     with pytest.raises(ValueError, match=reason):
         parse_safety(text)
+
+
+def test_no_reeling_in_past_the_surface_when_the_count_and_the_depth_both_say_it_is_there():
+    safety = guard()
+    safety.depth(0.0, 0.004)  # at the surface (noise), no cable out by the count
+    assert safety.limit(0.0, -300.0) == (0.0, CABLE_IN)
+    assert safety.limit(0.0, 300.0) == (300.0, None)  # paying out is free
+    # Without a kept count a start with the payload at depth counts 0: it still comes up.
+    safety.depth(0.1, 4.0)
+    assert safety.limit(0.1, -300.0) == (-300.0, None)
+    # Paid out 0.5 m: reeling in that back is allowed, then held at the count's surface.
+    safety = guard()
+    safety.depth(0.0, 0.0)
+    safety.applied(1000.0, 1.0)
+    safety.depth(1.0, 0.5)
+    assert safety.limit(1.0, -500.0) == (-500.0, None)
+    safety.applied(-500.0, 1.0)
+    safety.depth(2.0, 0.25)
+    assert safety.cable_out == pytest.approx(0.25) and safety.limit(2.0, -500.0)[1] is None
+    safety.applied(-500.0, 1.0)
+    safety.depth(3.0, 0.006)
+    assert safety.cable_out == pytest.approx(0.0) and safety.limit(3.0, -500.0) == (0.0, CABLE_IN)

@@ -93,3 +93,44 @@ def test_a_run_rebuilt_from_messages_scores_like_the_run_itself(tmp_path):
 def _hold_spans(run):
     edges = np.flatnonzero(np.diff(np.concatenate([[0], run.hold_mask.astype(int), [0]])))
     return [(run.time[a], run.time[b - 1] + 0.025) for a, b in zip(edges[::2], edges[1::2])]
+
+
+def _keep_logs(out):
+    """Run stack_keep_logs 10 (as start_buoy.sh does before it starts anything) on ``out``."""
+    keep = 'source "$1" && STACK_OUT="$2" && stack_keep_logs 10'
+    return subprocess.run(['bash', '-c', keep, 'start_buoy.sh',
+                           str(ROOT / 'scripts' / 'lib' / 'stack.sh'), str(out)],
+                          capture_output=True, text=True, timeout=30)
+
+
+def test_a_restart_keeps_the_previous_runs_logs_and_those_of_the_ten_latest_runs(tmp_path):
+    logs = tmp_path / 'logs'
+    logs.mkdir()
+    (logs / 'stepper_pfm.log').write_text('the crash\n')
+    (logs / 'recorder.log').write_text('')
+    older = [tmp_path / f'logs-202601{day:02d}-000000' for day in range(1, 11)]
+    for folder in older:
+        folder.mkdir()
+    (tmp_path / 'logs-mine').mkdir()  # not a name it gives: left alone
+    result = _keep_logs(tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert logs.is_dir() and not any(logs.iterdir())  # stack_spawn's logs start there afresh
+    new = sorted(set(tmp_path.glob('logs-2*')) - set(older))
+    assert len(new) == 1 and (new[0] / 'stepper_pfm.log').read_text() == 'the crash\n'
+    assert len(new[0].name) == len('logs-yyyymmdd-HHMMSS')
+    assert f"start_buoy: the previous run's logs are in {new[0]}" in result.stderr
+    assert not older[0].exists() and all(folder.is_dir() for folder in older[1:])
+    assert f'start_buoy: removed {older[0]}' in result.stderr
+    assert (tmp_path / 'logs-mine').is_dir()
+    # Empty logs (a start refused, or --log-stdout): nothing to keep, nothing removed.
+    (logs / 'recorder.log').write_text('')
+    result = _keep_logs(tmp_path)
+    assert result.returncode == 0 and result.stderr == ''
+    assert (logs / 'recorder.log').exists()
+    # A second restart, maybe within the same second: a folder of its own all the same.
+    (logs / 'recorder.log').write_text('second\n')
+    result = _keep_logs(tmp_path)
+    assert result.returncode == 0, result.stderr
+    kept = sorted(tmp_path.glob('logs-2*'))
+    assert len(kept) == 10 and not older[1].exists() and new[0] in kept
+    assert (kept[-1] / 'recorder.log').read_text() == 'second\n'

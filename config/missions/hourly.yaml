@@ -1,8 +1,8 @@
-# An example mission: the shallow cast every hour from 06:00 UTC, 24 casts, none at night.
+# An example mission: the shallow cast every hour from 06:00 UTC until stopped, none at night.
 name: hourly_shallow
 start: "2026-12-14T06:00:00Z"   # UTC
 interval: 3600                  # s between casts
-count: 24
+# count: 24                    # how many slots; left out: every hour until --stop-mission
 casts:
   - file: ../casts/shallow.yaml # relative to this file; inlined by the loader
   - plan:                       # or a plan inline, as in config/casts/*.yaml

@@ -107,6 +107,33 @@ stack_spawn() {
     STACK_PIDS[$name]=$!
 }
 
+# stack_keep_logs KEEP: if STACK_OUT/logs holds a non-empty log (a run before this one, maybe the
+# crash to read: stack_spawn empties each log it starts), move that folder to
+# STACK_OUT/logs-<UTC yyyymmdd-HHMMSS>, say so on stderr, and remove the oldest such folders
+# beyond KEEP (saying so too). Leaves an empty STACK_OUT/logs.
+stack_keep_logs() {
+    local logs="$STACK_OUT/logs" me kept base n=1 folder old=()
+    me="$(basename "$0" .sh)"
+    if [ -n "$(find "$logs" -maxdepth 1 -type f -name '*.log' -size +0c -print -quit \
+        2>/dev/null)" ]; then
+        kept="$STACK_OUT/logs-$(date -u +%Y%m%d-%H%M%S)"
+        # Two starts within a second: a suffix, which sorts after the first.
+        base="$kept"
+        while [ -e "$kept" ]; do n=$(( n + 1 )); kept="$base-$n"; done
+        mv "$logs" "$kept" || return 1
+        echo "$me: the previous run's logs are in $kept" >&2
+    fi
+    mkdir -p "$logs" || return 1
+    # The names sort as the times they carry (UTC, fixed width), oldest first.
+    mapfile -t old < <(find "$STACK_OUT" -mindepth 1 -maxdepth 1 -type d \
+        -name 'logs-[0-9][0-9][0-9][0-9][0-9][0-9][0-9][0-9]-[0-9][0-9][0-9][0-9][0-9][0-9]*' |
+        LC_ALL=C sort | head -n -"$1")
+    for folder in "${old[@]}"; do
+        rm -rf -- "$folder" || return 1
+        echo "$me: removed $folder (only the newest $1 runs' logs are kept)" >&2
+    done
+}
+
 # stack_check_mission FILE: check a mission file as the mission node will (with the run's
 # parameters in STACK_OUT/params.yaml); say why and return 2 when it is refused.
 stack_check_mission() {

@@ -558,6 +558,16 @@ class MissionRunner:
         """Return the progress as a JSON-able dict (kept on disk, read back by the runner)."""
         return json.loads(json.dumps(self.state))
 
+    def nothing_to_run(self):
+        """Return why no slot of a mission just taken can ever run (text), or None."""
+        if self.mission.slot_time(self.state['next']) is not None:
+            return None
+        last = self.mission.slot_time(self.state['next'] - 1)
+        return (f'every slot of mission {self.mission.name} is past'
+                + (f' (the last at {utc_text(last)}, start_window {self.mission.start_window:g}'
+                   ' s)' if last is not None else '')
+                + ': nothing would run; give it a start, times or until still to come')
+
     @property
     def finished(self):
         """Return whether the mission has ended (done or stopped)."""

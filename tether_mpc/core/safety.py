@@ -43,6 +43,12 @@ NO_DEPTH = 'no depth'
 SURFACE = 'at the surface margin'
 BOTTOM = 'at the maximum depth'
 CABLE = 'at the cable-out limit'
+# No cable left to reel in by the count, and the depth says the surface: reeling in on would
+# pull the payload into the block, and run the count below zero (wrong at the next cast, and
+# in the state a restart reads). Both must agree: a start without a kept count (0) with the
+# payload at depth still reels it in.
+CABLE_IN = 'at the surface by the cable count'
+SURFACE_TOLERANCE = 0.05  # m: within this of the surface (or of a deeper surface_margin)
 CABLE_UNKNOWN = 'cable out unknown'  # after a restart: no paying out until seen at the surface
 BOARD = 'stepper board disagrees'  # it reports a rate other than the one commanded
 # Depths no pressure reading can give: above the surface by more than a vacuum's worth of
@@ -332,6 +338,9 @@ class SafetyGuard:
         depth = self._depth[1]
         if rate < 0.0 and depth <= self.envelope.surface_margin:
             holds.append(SURFACE)
+        elif rate < 0.0 and self.cable_out <= 0.0 and depth <= max(
+                self.envelope.surface_margin, 0.0) + SURFACE_TOLERANCE:
+            holds.append(CABLE_IN)
         if rate > 0.0 and depth >= self.envelope.max_depth:
             holds.append(BOTTOM)
         return tuple(holds)

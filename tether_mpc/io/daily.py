@@ -37,9 +37,10 @@ coordinate, ``positive`` down), ``depth_std``, ``depth_min``, ``depth_max`` (cel
 standard deviation, minimum, maximum over the hold), ``hold_start``, ``hold_end``,
 ``settled_time`` (``_FillValue`` where none), ``target_depth``, ``samples``, ``plan``,
 ``segment``, ``ended`` and ``settle`` (flags), ``source`` (text). ``featureType`` is
-``timeSeries``: one buoy, a fixed station (``station``, its ``timeseries_id``: the data
-folder's name), observed hold after hold; the depth each hold was at is the observation's
-vertical coordinate.
+``timeSeries``: one buoy, a fixed station (``station``, its ``timeseries_id``: the name
+:func:`append_hold` is given, the mission node's namespace, else the data folder's name),
+observed hold after hold; the depth each hold was at is the observation's vertical
+coordinate. A ``_FillValue`` has the type of its variable (CF, the NetCDF user guide).
 """
 
 import csv
@@ -65,6 +66,8 @@ COLUMNS = ('start_utc', 'end_utc', 'settled_utc', 'start', 'end', 'settled', 'en
 # A real file holds tens of rows a day; the bound keeps a damaged one from filling memory.
 MAX_CSV_BYTES = 64 * 1024 * 1024
 FILL = 9.969209968386869e36  # the NetCDF default fill value of a double
+# Attributes that CF and the NetCDF user guide want in the type of their variable.
+_TYPED_ATTRIBUTES = ('_FillValue', 'missing_value', 'valid_min', 'valid_max', 'valid_range')
 EPOCH_UNITS = 'seconds since 1970-01-01 00:00:00'
 _OPTIONAL = ('settled', 'mean_depth', 'std_depth', 'min_depth', 'max_depth')
 
@@ -119,7 +122,7 @@ def _write_all(descriptor, data):
         data = data[os.write(descriptor, data):]
 
 
-def append_hold(data_dir, event):
+def append_hold(data_dir, event, station=None):
     """
     Keep one hold: a row of the day's ``holds.csv``, and the day's ``holds.nc`` rewritten.
 
@@ -130,6 +133,11 @@ def append_hold(data_dir, event):
     event : dict
         A "hold" event as :func:`tether_mpc.core.holds.parse_hold_event` returns it (its
         ``time`` may be left out).
+    station : str, optional
+        The buoy's name, the NetCDF file's ``station`` (its ``timeseries_id``; UTF-8, at
+        most 64 bytes kept). The mission node gives the last part of its namespace. None
+        or empty: the name of ``data_dir`` (which, with the layout ``DIR/data/<day>``, is
+        ``data`` for every buoy).
 
     Returns
     -------
@@ -139,13 +147,16 @@ def append_hold(data_dir, event):
     Raises
     ------
     ValueError
-        If ``event`` is not a well-formed "hold" event (nothing is written).
+        If ``event`` is not a well-formed "hold" event, or ``station`` not text (nothing is
+        written).
     OSError
         If the files cannot be written (a row written before the NetCDF failed stays).
 
     """
     if not isinstance(event, dict):
         raise ValueError('hold event must be a dict')
+    if station is not None and not isinstance(station, str):
+        raise ValueError(f'station must be text, not {type(station).__name__}')
     checked = check_hold_event(dict(event, time=event.get('time', 0.0)))
     if checked['event'] != HOLD:
         raise ValueError(f'only "hold" events are kept, not {checked["event"]!r}')
@@ -172,7 +183,7 @@ def append_hold(data_dir, event):
     if created:
         _fsync_folder(folder)
     rows, _ = read_csv(path)
-    write_netcdf(folder / NETCDF_NAME, rows, station=Path(data_dir).resolve().name)
+    write_netcdf(folder / NETCDF_NAME, rows, station=station or Path(data_dir).resolve().name)
     return path
 
 
@@ -240,6 +251,19 @@ def _char_array(texts, width):
     return array
 
 
+def _type_attributes(dataset):
+    """
+    Put each variable's fill value (and valid range) in the variable's own type.
+
+    scipy stores a bare Python float as a 32-bit float (NC_FLOAT), whatever the variable:
+    a double's ``_FillValue`` would be a float, which CF and the NetCDF user guide forbid.
+    """
+    for variable in dataset.variables.values():
+        for key in _TYPED_ATTRIBUTES:
+            if hasattr(variable, key):
+                setattr(variable, key, np.array(getattr(variable, key), variable.data.dtype))
+
+
 def _filled(values):
     return np.array([FILL if value is None else value for value in values], 'f8')
 
@@ -289,7 +313,7 @@ def _write_dataset(netcdf_file, temporary, holds, station, width, sources):
         dataset.createDimension('station_strlen', len(name))
         variable = dataset.createVariable('station', 'c', ('station_strlen',))
         variable.cf_role = 'timeseries_id'
-        variable.long_name = 'buoy (the data folder)'
+        variable.long_name = "buoy (its name, or the data folder's)"
         variable[:] = np.frombuffer(name, 'S1')
 
         def double(var_name, values, **attributes):
@@ -346,6 +370,7 @@ def _write_dataset(netcdf_file, temporary, holds, station, width, sources):
         variable = dataset.createVariable('source', 'c', ('obs', 'source_strlen'))
         variable.long_name = 'what started the plan'
         variable[:] = _char_array(sources, width)
+        _type_attributes(dataset)
     finally:
         dataset.close()
 

@@ -135,6 +135,11 @@ class MissionNode(SettingsNode):
                         f'{resumed.mission.name} started: running the mission of the file')
                 self.kept = {'origin': f'file {mission_file}', 'file_digest': from_file.digest}
                 resumed = MissionRunner(from_file, time.time())
+                if resumed.nothing_to_run() is not None:
+                    # Not a refused start: under systemd that would never be retried, and
+                    # the winch runs on without a mission anyway.
+                    self.get_logger().error(f'mission_file {mission_file}: '
+                                            f'{resumed.nothing_to_run()}')
         self.runner = resumed
         if self.runner is not None:
             state = self.runner.state
@@ -192,7 +197,8 @@ class MissionNode(SettingsNode):
         if not data_dir:
             return
         try:
-            path = append_hold(data_dir, event)
+            path = append_hold(
+                data_dir, event, station=self.get_namespace().strip('/').split('/')[-1] or 'buoy')
         except (OSError, ValueError) as error:
             # The winch goes on: the data is lost, and said so.
             self.warnings.warn('daily', f'hold of plan {event.get("plan")} segment '
@@ -224,10 +230,14 @@ class MissionNode(SettingsNode):
                          f'{runner.mission.name} runs (slot {runner.state["running"]["slot"]}); '
                          'send it between casts, or mission_stop first', fields)
             return
+        fresh = MissionRunner(mission, now)
+        if fresh.nothing_to_run() is not None:
+            self._refuse('mission', f'mission refused: {fresh.nothing_to_run()}', fields)
+            return
         if runner is not None and not runner.finished:
             self.get_logger().warning(f'mission {runner.mission.name} replaced by '
                                       f'{mission.name} (between casts)')
-        self.runner = MissionRunner(mission, now)
+        self.runner = fresh
         self.kept['origin'] = 'mission topic'
         self.get_logger().info(f'mission {mission.name} taken: {mission.slots or "unbounded"} '
                                f'slot(s), first {self._next(self.runner)["next_time"]}')

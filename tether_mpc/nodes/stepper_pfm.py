@@ -75,9 +75,13 @@ from ..core.restart import stepper_state
 from ..core.restart import write_due
 from ..core.restart import WRITE_PERIOD
 from ..core.safety import BOARD
+from ..core.safety import BOTTOM
+from ..core.safety import CABLE
+from ..core.safety import CABLE_IN
 from ..core.safety import check_depth
 from ..core.safety import contested_reason
 from ..core.safety import safety_state
+from ..core.safety import SURFACE
 from ..core.settings import DepthEnvelope
 from ..core.settings import WinchLimits
 from ..core.stepper import speed_to_pulse_rate
@@ -90,6 +94,8 @@ WATCH_PERIOD = 0.05    # s: how often the watchdog looks, and the ramp-down step
 HEARTBEAT = 0.2        # s: the applied rate is republished at least this often
 GRAPH_PERIOD = 0.5     # s: how often the graph is asked who publishes what the motor obeys
 OBEYED = ('depth', 'winch/cmd_vel')
+# The envelope's edges: holds one way that end by themselves.
+EDGES = (SURFACE, BOTTOM, CABLE, CABLE_IN)
 
 
 class StepperPfmNode(SettingsNode):
@@ -259,7 +265,12 @@ class StepperPfmNode(SettingsNode):
         holds = (self.driver.holding, self.driver.stopped)
         if holds == self.published_holds and released is None:
             return
-        if hold is None and self.hold is not None:
+        if hold in EDGES or (hold is None and self.hold in EDGES):
+            # A controller holding at an edge (the surface, at sea) comes and goes every
+            # second: said at most every 2 s, and winch/safety has every change.
+            if hold is not None:
+                self.warnings.warn('edge', f'safety: motor held: {hold}')
+        elif hold is None and self.hold is not None:
             self.get_logger().info(f'safety: motor free again (was: {self.hold})')
         elif hold != self.hold:
             self.get_logger().warning(f'safety: motor held: {hold}'

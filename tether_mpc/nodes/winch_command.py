@@ -24,6 +24,7 @@ Usage::
     winch_command --release            # release the latched holds
     winch_command --mission M.yaml     # run a mission (the mission node's schedule)
     winch_command --stop-mission       # end the running mission after its current cast
+    winch_command --mission-state      # print the mission's state (latched JSON); sends nothing
     ... [--wait] [--timeout S] [--ros-args -r __ns:=/buoy3]
 
 Waits (at most ``--timeout``) for the node that takes the command to listen, sends, and waits
@@ -81,6 +82,9 @@ def _parser():
     what.add_argument('--mission', help='mission YAML file (its cast files are inlined)')
     what.add_argument('--stop-mission', action='store_true',
                       help='end the running mission after its current cast')
+    what.add_argument('--mission-state', action='store_true',
+                      help="print the mission node's mission_state (JSON) and exit; sends "
+                      'nothing')
     parser.add_argument('--wait', action='store_true', help='wait until the new plan is done')
     parser.add_argument('--timeout', type=float, default=10.0,
                         help='seconds to wait for the stack to listen, and again for its '
@@ -129,6 +133,8 @@ def main(args=None):
     if not (math.isfinite(options.timeout) and options.timeout > 0.0):
         print('error: --timeout must be a positive number of seconds', file=sys.stderr)
         return 2
+    if options.mission_state:
+        return run_tool(lambda: Node('winch_command'), lambda node: _show(node, options), argv)
     try:
         topic, message, match = _message(options)
     except (CastPlanError, MissionError) as error:
@@ -196,6 +202,20 @@ def _send(node, topic, message, match, options):
         return 1
     if options.wait and topic in ('depth_command', 'cast_plan'):
         return _follow(node, states, answer.get('plan'), before)
+    return 0
+
+
+def _show(node, options):
+    """Print the latched mission_state once it comes; 1 if none in ``--timeout``."""
+    states = []
+    node.create_subscription(String, 'mission_state', lambda m: states.append(m.data),
+                             LATCHED_QOS)
+    if not _spin_until(node, lambda: states, options.timeout):
+        print(f'error: no {node.resolve_topic_name("mission_state")} in {options.timeout:g} s '
+              '(is the mission node running, in this namespace and ROS_DOMAIN_ID?)',
+              file=sys.stderr)
+        return 1
+    print(states[-1], flush=True)
     return 0
 
 

@@ -48,6 +48,10 @@ from ..io.runs import PlanTracker
 from ..io.runs import score
 from ..io.runs import SIGNALS
 
+# Time tick labels, shortest first: the first that tells every tick apart is used (ticks
+# every 10 s all read 07:24 as HH:MM; ticks a day apart need the date).
+TICK_FORMATS = ('%H:%M', '%H:%M:%S', '%H:%M:%S.%f', '%m-%d %H:%M', '%m-%d %H:%M:%S.%f')
+
 
 def find_bag(path):
     """Return the bag folder of a run folder or bag folder, or raise ValueError."""
@@ -114,13 +118,52 @@ def day_summary(holds):
                                     if hold['std_depth'] is not None), default=None)}
 
 
-def plot_day(holds, path, title=''):
+def time_tick_labels(moments):
     """
-    Write a PNG of a day's holds: depth (m, down) against UTC time.
+    Return the labels of time ticks, all different: the first of :data:`TICK_FORMATS` that can.
+
+    Parameters
+    ----------
+    moments : list of datetime.datetime
+        The ticks, in the time zone of the labels (UTC).
+
+    Returns
+    -------
+    list of str
+        One label per tick; fractions of a second to the last digit any tick needs.
+
+    """
+    labels = []
+    for form in TICK_FORMATS:
+        labels = [moment.strftime(form) for moment in moments]
+        if '%f' in form and labels:
+            # 07:23:49.9, 07:23:50.0 rather than 07:23:49.900000, 07:23:50.000000.
+            zeros = min(len(label) - len(label.rstrip('0')) for label in labels)
+            labels = [label[:len(label) - zeros].rstrip('.') for label in labels]
+        if len(set(labels)) == len(labels):
+            break
+    return labels
+
+
+def plot_day(holds, path, title=''):
+    """Write a PNG of a day's holds: depth (m, down) against UTC time (:func:`day_figure`)."""
+    import matplotlib.pyplot as plt
+    figure = day_figure(holds, title)
+    try:
+        figure.savefig(path, dpi=110)
+    finally:
+        plt.close(figure)
+
+
+def day_figure(holds, title=''):
+    """
+    Return the figure of a day's holds: depth (m, down) against UTC time.
 
     Each hold is a bar from its start to its end at its mean depth, with its standard
     deviation (error bar) and its range (thin line) at its middle, the target depth (x) and
-    the moment it settled (triangle); interrupted holds are drawn hollow.
+    the moment it settled (triangle); interrupted holds are drawn hollow. The time ticks are
+    labelled by :func:`time_tick_labels`: HH:MM, with seconds when the holds span a minute
+    or two, never two alike.
     """
     from datetime import datetime
     from datetime import timezone
@@ -128,6 +171,16 @@ def plot_day(holds, path, title=''):
     matplotlib.use('Agg')  # files only: no display on a buoy or in CI
     import matplotlib.dates as mdates
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import Formatter
+
+    class TickTimes(Formatter):
+        """UTC labels of the time ticks, told apart; the cursor's time to the millisecond."""
+
+        def __call__(self, value, pos=None):
+            return mdates.num2date(value, timezone.utc).strftime('%H:%M:%S.%f')[:-3]
+
+        def format_ticks(self, values):
+            return time_tick_labels([mdates.num2date(value, timezone.utc) for value in values])
 
     def utc(seconds):
         return datetime.fromtimestamp(seconds, timezone.utc)
@@ -162,15 +215,15 @@ def plot_day(holds, path, title=''):
             axis.plot([utc(hold['settled'])], [mean], 'v', color='C2', ms=7,
                       label=label('settled'))
     axis.invert_yaxis()  # depth positive down, drawn down
-    axis.xaxis.set_major_formatter(mdates.DateFormatter('%H:%M', tz=timezone.utc))
+    axis.xaxis.set_major_locator(mdates.AutoDateLocator(tz=timezone.utc))
+    axis.xaxis.set_major_formatter(TickTimes())
     axis.set_xlabel(f'time (UTC, {utc(holds[0]["start"]).strftime("%Y-%m-%d")})')
     axis.set_ylabel('depth (m, down)')
     axis.set_title(title or 'holds of the day')
     axis.grid(alpha=0.3)
     axis.legend(loc='best', fontsize=8)
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    return figure
 
 
 def report_day(path, out=None, title=None, as_json=False):
