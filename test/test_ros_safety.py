@@ -92,8 +92,14 @@ def test_hostile_messages_to_the_stepper_are_refused_and_its_stop_latch_holds(
     # depth: held for that too from now on).
     depth = probe.publisher(Float64, 'depth', SENSOR_QOS)
     assert probe.wait_for_subscriber(depth)
-    for value in (math.nan, 1e300, -1e300):
-        depth.publish(Float64(data=value))
+
+    def bad_depths_refused():
+        # Best effort: sent before the stepper's side of the match, a reading is lost.
+        for value in (math.nan, 1e300, -1e300):
+            depth.publish(Float64(data=value))
+        probe.spin_for(0.1)
+        return 'depth refused' in stack.log('stepper_pfm')
+    assert probe.spin_until(bad_depths_refused, 10.0)
     assert probe.spin_until(lambda: last(safety, {}).get('state') == OPERATOR, 5.0)
     for text in ('{"state": "moving"}', 'not json', '[1, 2]', '{"state": "holding", '
                  '"target_depth": "deep", "hold_start": null}', '[' * 5000 + ']' * 5000):
