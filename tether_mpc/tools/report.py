@@ -53,6 +53,13 @@ from ..io.runs import SIGNALS
 TICK_FORMATS = ('%H:%M', '%H:%M:%S', '%H:%M:%S.%f', '%m-%d %H:%M', '%m-%d %H:%M:%S.%f')
 
 
+def print_summary(title, summary):
+    """Print ``title``, then each figure of ``summary`` on a line of its own."""
+    print(title)
+    for key, value in summary.items():
+        print(f'  {key:<22} {value:.6g}' if isinstance(value, float) else f'  {key:<22} {value}')
+
+
 def find_bag(path):
     """Return the bag folder of a run folder or bag folder, or raise ValueError."""
     path = Path(path)
@@ -240,10 +247,7 @@ def report_day(path, out=None, title=None, as_json=False):
     if as_json:
         print(json.dumps(summary, sort_keys=True))
     else:
-        print(f'== {path}')
-        for key, value in summary.items():
-            print(f'  {key:<22} {value:.6g}' if isinstance(value, float)
-                  else f'  {key:<22} {value}')
+        print_summary(f'== {path}', summary)
         for hold in holds:
             depth = '-' if hold['mean_depth'] is None else (
                 f'{hold["mean_depth"]:.3f} ± {hold["std_depth"]:.3f} m')
@@ -297,10 +301,7 @@ def main(argv=None):
         if args.json:
             print(json.dumps(summary, sort_keys=True))
         else:
-            print(f'== {path} ({label})')
-            for key, value in summary.items():
-                print(f'  {key:<22} {value:.6g}' if isinstance(value, float)
-                      else f'  {key:<22} {value}')
+            print_summary(f'== {path} ({label})', summary)
     from .plotting import plot_runs
     out = Path(args.out or args.runs[0])
     figure = out / 'report.png'
