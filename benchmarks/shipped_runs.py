@@ -33,9 +33,10 @@ from tether_mpc.io.params import load_cast  # noqa: E402
 from tether_mpc.tools.compare import compare  # noqa: E402
 from tether_mpc.tools.compare import FIGURES  # noqa: E402
 from tether_mpc.tools.compare import MODES  # noqa: E402
-from tether_mpc.tools.compare import ratios  # noqa: E402
 from tether_mpc.tools.compare import run_shipped  # noqa: E402
 from tether_mpc.tools.compare import SHIPPED_RUNS  # noqa: E402
+from tether_mpc.tools.spread import ENSEMBLE  # noqa: E402
+from tether_mpc.tools.spread import shipped_ensembles  # noqa: E402
 from tether_mpc.tools.yardstick import yardsticks  # noqa: E402
 
 # Issue 14's targets, noise-free: with a sudden disturbance, dmc within this multiple of the
@@ -99,14 +100,18 @@ def main():
             cells = ' | '.join(f'{runs[mode].summary[key]:.4g}' for key in FIGURES)
             print(f'| {name} | {mode} | {cells} |')
     print()
-    print('| run | true MSE, dmc / paper | pulse-rate TV, dmc / paper | dmc mse_m2 | '
-          'paper Table 2 MSE |')
-    print('|---|---|---|---|---|')
-    for name, table2, runs in results:
-        ratio = ratios(runs)
+    print(f'Ratios against the mean of the paper over {ENSEMBLE} runs nudged at 1e-12 '
+          '(tools/spread.py): its figures are one draw of the band beside them.')
+    print()
+    print('| run | true MSE, dmc / paper | paper true MSE, min..max | pulse-rate TV, dmc / paper '
+          '| dmc mse_m2 | paper Table 2 MSE |')
+    print('|---|---|---|---|---|---|')
+    for name, table2, figures in shipped_ensembles():
+        paper = figures[MODES[0]]['true_mse_m2']
         table2_text = f'{table2:.4g}' if table2 is not None else '(simulation only)'
-        print(f'| {name} | {ratio["true_mse_ratio"]:.3f} | {ratio["pulse_rate_tv_ratio"]:.3f} | '
-              f'{runs[MODES[1]].summary["mse_m2"]:.3g} | {table2_text} |')
+        print(f'| {name} | {figures["true_mse_ratio"]:.3f} | {paper["min"]:.4g}..'
+              f'{paper["max"]:.4g} | {figures["pulse_rate_tv_ratio"]:.3f} | '
+              f'{figures["dmc_summary"]["mse_m2"]:.3g} | {table2_text} |')
     print()
     print_yardsticks()
 

@@ -7,7 +7,7 @@ usage() {
     cat >&2 <<'EOF'
 Run the test suite. Creates .venv on first use (pinned requirements), then runs pytest.
 
-  scripts/test.sh [--fast] [PYTEST_ARGUMENT]...
+  scripts/test.sh [--fast] [--under-load] [PYTEST_ARGUMENT]...
 
 With no option: every test (the core, the linters, the colcon build, and the tests that
 start real node processes over DDS, in real time; a few minutes).
@@ -15,17 +15,34 @@ start real node processes over DDS, in real time; a few minutes).
 (pytest -m "not ros and not slow and not linter"; seconds): the loop while editing.
 Every other argument goes to pytest, e.g. scripts/test.sh --fast -k trajectory, or
 scripts/test.sh -m linter. The markers (ros, slow, linter, ...) are declared in pytest.ini.
+--under-load: a CPU burner busy on one core beside the whole run (ended with it, and after
+30 minutes at the most), to see that the process tests hold on a loaded machine: their
+deadlines stretch by what the session measures at its start (tether_mpc/stack.py).
 EOF
     exit "$1"
 }
 
 selection=()
-case "${1:-}" in
-    --fast) selection=(-m 'not ros and not slow and not linter'); shift ;;
-    -h|--help) usage 0 ;;
-esac
+under_load=
+while [ $# -gt 0 ]; do
+    case "$1" in
+        --fast) selection=(-m 'not ros and not slow and not linter'); shift ;;
+        --under-load) under_load=1; shift ;;
+        -h|--help) usage 0 ;;
+        *) break ;;
+    esac
+done
 ensure_venv test.txt
 # The shore tests start a real Mosquitto broker (docs/ashore.md): root installs it once.
 ensure_mosquitto 'the shore tests' || exit 1
 cd "$TETHER_ROOT"
-exec "$TETHER_VENV/bin/python" -m pytest test "${selection[@]}" "$@"
+if [ -z "$under_load" ]; then
+    exec "$TETHER_VENV/bin/python" -m pytest test "${selection[@]}" "$@"
+fi
+# One core kept busy at normal priority, started before pytest measures the machine.
+timeout 1800 python3 -c 'while True: pass' &
+burner=$!
+trap 'kill "$burner" 2>/dev/null || true' EXIT
+echo "Under load: a CPU burner on one core (pid $burner)" >&2
+sleep 1
+"$TETHER_VENV/bin/python" -m pytest test "${selection[@]}" "$@"

@@ -29,6 +29,19 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_DOMAIN_ID'] = str(100 + os.getpid() % 100)
 
 
+def pytest_configure(config):
+    """Measure how slow this machine is now, once, before any stack starts (stack.time_scale)."""
+    from tether_mpc.stack import time_scale
+    time_scale()
+
+
+def pytest_report_header(config):
+    """Say by how much the process tests' deadlines stretch on this machine."""
+    from tether_mpc.stack import TIME_SCALE_VARIABLE
+    return (f'deadlines x {os.environ[TIME_SCALE_VARIABLE]} ({TIME_SCALE_VARIABLE}; '
+            'tether_mpc/stack.py)')
+
+
 @pytest.fixture
 def stacks():
     """Stacks, probes, processes and emulated boards a test starts, ended after it, last first."""

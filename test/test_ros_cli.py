@@ -41,6 +41,7 @@ from tether_mpc.stack import Probe
 from tether_mpc.stack import processes_of
 from tether_mpc.stack import ros_env
 from tether_mpc.stack import start_cast_script
+from tether_mpc.stack import scaled
 import yaml
 
 pytestmark = pytest.mark.ros
@@ -50,7 +51,7 @@ CONFIG = ROOT / 'config'
 
 
 def _wait_for_exit(pids, timeout):
-    deadline = time.monotonic() + timeout
+    deadline = time.monotonic() + scaled(timeout)
     while time.monotonic() < deadline and any(_alive(pid) for pid in pids):
         time.sleep(0.1)
     return [pid for pid in pids if _alive(pid)]
@@ -73,8 +74,7 @@ def test_use_sim_time_is_refused_on_every_node_mid_move_and_the_winch_still_obey
     command = probe.publisher(Float64, 'depth_command', COMMAND_QOS)
     assert probe.wait_for_subscriber(command)
     assert probe.spin_until(lambda: true_depth, 20.0)
-    probe.spin_for(0.5)  # the planner has heard the depth
-    command.publish(Float64(data=8.0))
+    assert probe.command(command, Float64(data=8.0))['accepted']
     assert probe.spin_until(lambda: last(true_depth, 0.0) > 1.0, 20.0)
     for name in NODES:
         client = probe.parameter_client(name)
@@ -94,7 +94,7 @@ def test_use_sim_time_is_refused_on_every_node_mid_move_and_the_winch_still_obey
 def test_use_sim_time_at_start_is_refused_with_a_reason(tmp_path):
     result = subprocess.run(
         [executable('stepper_pfm'), '--ros-args', '-p', 'use_sim_time:=true'],
-        env=ros_env(), capture_output=True, text=True, timeout=60)
+        env=ros_env(), capture_output=True, text=True, timeout=scaled(60))
     assert result.returncode == 2
     assert 'use_sim_time is not supported' in result.stdout + result.stderr
 
@@ -138,7 +138,7 @@ def test_param_dump_reloads_and_doubles_stay_doubles(start_stack, tmp_path):
         assert again['/reload/sim_plant']['ros__parameters'] == parameters
     finally:
         node.send_signal(signal.SIGINT)
-        node.wait(timeout=10)
+        node.wait(timeout=scaled(10))
         log.close()
     # `ros2 param set .../dmc_controller error_weight 2` sends an integer: taken as 2.0.
     client = probe.parameter_client('dmc_controller')
@@ -152,21 +152,21 @@ def test_param_dump_reloads_and_doubles_stay_doubles(start_stack, tmp_path):
 
 def test_node_executables_answer_help_and_refuse_stray_arguments():
     shown = subprocess.run([executable('stepper_pfm'), '--help'], capture_output=True,
-                           text=True, timeout=60, env=ros_env())
+                           text=True, timeout=scaled(60), env=ros_env())
     assert shown.returncode == 0
     assert 'usage: ros2 run tether_mpc stepper_pfm' in shown.stdout
     assert re.search(r'^  max_pulse_rate \(default 1500\.0\): .*\[Hz\]', shown.stdout, re.M)
     stray = subprocess.run([executable('dmc_controller'), 'oops'], capture_output=True,
-                           text=True, timeout=60, env=ros_env())
+                           text=True, timeout=scaled(60), env=ros_env())
     assert stray.returncode == 2 and 'unknown argument(s) oops' in stray.stderr
     # The one-process buoy runs the stack's nodes, and answers the same way.
     from tether_mpc.nodes.buoy import BUOY_NODES
     assert sorted(cls.NAME for cls in BUOY_NODES) == sorted(NODES)
     shown = subprocess.run([executable('buoy'), '--help'], capture_output=True, text=True,
-                           timeout=60, env=ros_env())
+                           timeout=scaled(60), env=ros_env())
     assert shown.returncode == 0 and 'usage: ros2 run tether_mpc buoy' in shown.stdout
     stray = subprocess.run([executable('buoy'), 'oops'], capture_output=True, text=True,
-                           timeout=60, env=ros_env())
+                           timeout=scaled(60), env=ros_env())
     assert stray.returncode == 2 and 'unknown argument(s) oops' in stray.stderr
 
 
@@ -261,12 +261,12 @@ def test_start_buoy_in_ros2_run_mode_stops_every_node_it_started(tmp_path):
         assert any(f'{tmp_path}/install/lib/tether_mpc/stepper_pfm' in line
                    for line in lines), ''.join(lines)
         # Each node (and the recorder) under a launcher of its own, as ros2run starts them.
-        deadline = time.monotonic() + 30.0
+        deadline = time.monotonic() + scaled(30.0)
         while len(processes_of(out)) < 2 * (len(NODES) + 1) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert len(processes_of(out)) >= 2 * (len(NODES) + 1)
         script.send_signal(signal.SIGINT)
-        rest, _ = script.communicate(timeout=60)
+        rest, _ = script.communicate(timeout=scaled(60))
         assert 'all nodes stopped' in rest, rest
         assert script.returncode == 130
         assert _wait_for_exit(processes_of(out), 5.0) == [], 'nodes outlived their script'
@@ -285,7 +285,7 @@ def test_a_node_killed_mid_cast_fails_the_run_naming_it(stacks, tmp_path):
     pid = int(re.search(r'started stepper_pfm \(pid (\d+)\)',
                         _read_until(script, 'started cast_monitor')).group(1))
     os.kill(pid, signal.SIGKILL)
-    rest, _ = script.communicate(timeout=60)
+    rest, _ = script.communicate(timeout=scaled(60))
     assert script.returncode == 1, rest
     assert 'stepper_pfm was killed by signal 9 (KILL)' in rest
     assert 'run_cast: FAILED: stepper_pfm was killed by signal 9' in rest
@@ -310,7 +310,7 @@ def test_nodes_do_not_outlive_a_killed_script(stacks, tmp_path, one_process):
     stacks.append(script)
     assert script.poll() is None and processes_of(out)
     script.kill()
-    script.wait(timeout=10)
+    script.wait(timeout=scaled(10))
     assert _wait_for_exit(processes_of(out), 10.0) == [], 'nodes ran on with nobody watching'
     log = (out / 'logs' / ('buoy.log' if one_process else 'stepper_pfm.log')).read_text()
     assert 'motor stopped' in log
@@ -324,7 +324,7 @@ def test_a_second_node_of_the_same_name_refuses_to_start(start_stack, tmp_path):
     second = subprocess.run(
         [executable('stepper_pfm'), '--ros-args', '--params-file',
          str(tmp_path / 'twice' / 'params.yaml'), '-r', '__ns:=/twice'],
-        env=ros_env(), capture_output=True, text=True, timeout=60)
+        env=ros_env(), capture_output=True, text=True, timeout=scaled(60))
     assert second.returncode == 2
     assert '/twice/stepper_pfm is already running' in second.stdout + second.stderr
     assert stack.processes['stepper_pfm'].poll() is None  # the first one goes on

@@ -41,6 +41,7 @@ from tether_mpc.stack import executable
 from tether_mpc.stack import last
 from tether_mpc.stack import Probe
 from tether_mpc.stack import ros_env
+from tether_mpc.stack import scaled
 
 pytestmark = pytest.mark.ros
 
@@ -54,7 +55,7 @@ def send_command(namespace, *args, timeout=60):
     """Run winch_command; return the finished process (stdout, stderr as text)."""
     return subprocess.run([executable('winch_command'), *args, '--ros-args', '-r',
                            f'__ns:={namespace}'], env=ros_env(), capture_output=True,
-                          text=True, timeout=timeout)
+                          text=True, timeout=scaled(timeout))
 
 
 def answer_of(process):
@@ -105,7 +106,7 @@ def test_each_command_is_confirmed_or_refused_with_the_reason_and_a_tare_at_dept
 
     stopped = subprocess.run(['bash', str(ROOT / 'scripts' / 'send.sh'), '--namespace',
                               'send_test', '--stop'], env=ros_env(), capture_output=True,
-                             text=True, timeout=60)
+                             text=True, timeout=scaled(60))
     assert stopped.returncode == 0, stopped.stderr
     assert 'operator stop' in answer_of(stopped)['holding']
     released = send_command('/send_test', '--release')
@@ -158,7 +159,7 @@ def test_wait_ends_with_exit_1_when_the_stack_goes_away(stacks, start_stack, tmp
     stacks.append(sender)
     assert probe.spin_until(lambda: last(states, {}).get('state') == MOVING, 20.0)
     stack.stop()
-    _, errors = sender.communicate(timeout=30)
+    _, errors = sender.communicate(timeout=scaled(30))
     assert sender.returncode == 1
     assert 'trajectory_publisher went away' in errors
 
@@ -289,8 +290,7 @@ def test_releasing_an_operator_stop_mid_move_continues_from_where_the_payload_is
     stop = probe.publisher(Bool, 'winch/stop', COMMAND_QOS)
     assert probe.wait_for_subscriber(command) and probe.wait_for_subscriber(stop)
     assert probe.spin_until(lambda: true_depth, 10.0)
-    probe.spin_for(0.5)  # the planner has heard the depth
-    command.publish(Float64(data=4.0))
+    assert probe.command(command, Float64(data=4.0))['accepted']
     assert probe.spin_until(lambda: last(setpoints, 0.0) > 2.0, 15.0)  # past the peak speed
     stop.publish(Bool(data=True))
     assert probe.spin_until(lambda: last(states, {}).get('state') == PAUSED, 5.0)
@@ -369,10 +369,10 @@ def test_a_hold_until_settled_ends_early_and_every_hold_is_reported(start_stack,
     # A winch that follows the setpoint exactly: the depth settles at once in every hold.
     probe.node.create_timer(0.02, lambda: depth.publish(Float64(data=last(setpoints, 0.0))))
     assert probe.wait_for_subscriber(cast) and probe.wait_for_subscriber(command)
-    probe.spin_for(0.5)  # the planner hears where the payload is
-    cast.publish(String(data='segments: [{depth: 0.5, move_time: 1.0, hold_time: 30.0, '
-                        'settle: {tolerance: 0.02, time: 1.0}}, '
-                        '{depth: 0.3, move_time: 1.0, hold_time: 1.0}]'))
+    assert probe.command(cast, String(data='segments: [{depth: 0.5, move_time: 1.0, hold_time: '
+                                          '30.0, settle: {tolerance: 0.02, time: 1.0}}, '
+                                          '{depth: 0.3, move_time: 1.0, hold_time: 1.0}]'))[
+        'accepted']
     assert probe.spin_until(lambda: last(states, {}).get('state') == DONE, 15.0), (
         stack.log('trajectory_publisher')[-2000:])
     settled_state = next(s for _, s in states if s.get('settled'))

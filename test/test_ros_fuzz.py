@@ -156,8 +156,7 @@ def test_every_node_survives_hostile_messages_on_every_topic_it_reads(fuzzed):
     command = probe.publisher(Float64, 'depth_command', COMMAND_QOS)
     assert probe.wait_for_subscriber(command)
     assert probe.spin_until(lambda: true_depth, 20.0)
-    probe.spin_for(0.5)
-    command.publish(Float64(data=2.0))
+    assert probe.command(command, Float64(data=2.0))['accepted']
     assert probe.spin_until(lambda: last(true_depth, 0.0) > 0.5, 30.0)
     publishers = []
     for topic, kind in sorted(topics.items()):

@@ -48,6 +48,7 @@ from tether_mpc.stack import ros_env
 from tether_mpc.stack import run_cast_script
 from tether_mpc.stack import start_cast_script
 from tether_mpc.tools.sim import simulate
+from tether_mpc.stack import scaled
 
 pytestmark = pytest.mark.ros
 
@@ -104,8 +105,7 @@ def test_a_depth_command_mid_move_turns_smoothly_and_refused_commands_change_not
     cast = probe.publisher(String, 'cast_plan', COMMAND_QOS)
     assert probe.wait_for_subscriber(command)
     assert probe.spin_until(lambda: true_depth, 10.0)
-    probe.spin_for(0.5)  # the trajectory publisher has heard the depth
-    command.publish(Float64(data=3.0))
+    assert probe.command(command, Float64(data=3.0))['accepted']
     assert probe.spin_until(lambda: last(setpoints, 0.0) > 1.0, 10.0)
     command.publish(Float64(data=0.5))  # while moving down fast
     # A depth command's move ends 'done': arrived, and the setpoint stays there.
@@ -153,12 +153,12 @@ def test_two_buoys_in_two_namespaces_run_casts_at_once_without_cross_talk(tmp_pa
              '--namespace', name, '--out', str(tmp_path / name), '--start-delay', '1.5'],
             env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        outputs = {name: process.communicate(timeout=90)[0] for name, process in runs.items()}
+        outputs = {name: process.communicate(timeout=scaled(90))[0] for name, process in runs.items()}
     finally:  # a buoy left running would hold its node names for the next test
         for process in runs.values():
             if process.poll() is None:
                 process.send_signal(signal.SIGINT)
-                process.wait(timeout=30)
+                process.wait(timeout=scaled(30))
     for name, process in runs.items():
         assert process.returncode == 0, outputs[name]
         summary = json.loads((tmp_path / name / 'summary.json').read_text())
@@ -208,20 +208,20 @@ def _set_parameter(probe, node, name, value, kind):
 def test_bad_parameter_values_are_refused_with_a_clear_message(start_stack, tmp_path):
     result = subprocess.run(
         [executable('dmc_controller'), '--ros-args', '-p', 'control_horizon:=500'],
-        env=ros_env(), capture_output=True, text=True, timeout=30)
+        env=ros_env(), capture_output=True, text=True, timeout=scaled(30))
     assert result.returncode == 2
     assert 'control_horizon: 500 moves is above the maximum 50' in result.stderr
     assert '(range 1 .. 50)' in result.stderr
 
     result = subprocess.run(
         [executable('dmc_controller'), '--ros-args', '-p', 'prediction_horizon:=10'],
-        env=ros_env(), capture_output=True, text=True, timeout=30)
+        env=ros_env(), capture_output=True, text=True, timeout=scaled(30))
     assert result.returncode == 2  # within its range, but longer than the horizon
     assert 'must not exceed prediction_horizon' in result.stderr
 
     result = subprocess.run(
         [executable('trajectory_publisher'), '--ros-args', '-p', 'cast_file:=/no/such.yaml'],
-        env=ros_env(), capture_output=True, text=True, timeout=30)
+        env=ros_env(), capture_output=True, text=True, timeout=scaled(30))
     assert result.returncode == 2 and 'cannot read cast plan /no/such.yaml' in result.stderr
 
     stack, probe = start_stack('/param_test', nodes=('dmc_controller',))
@@ -320,7 +320,7 @@ def test_ctrl_c_during_a_cast_stops_the_motor_first_and_leaves_no_process(
     stacks.append(script)  # killed if the test fails: its nodes go with it
     time.sleep(1.0)  # mid-descent
     script.send_signal(signal.SIGINT)
-    output, _ = script.communicate(timeout=30)
+    output, _ = script.communicate(timeout=scaled(30))
     assert script.returncode == 130, output
     assert output.index('stopping the motor first') < output.index('all nodes stopped')
     assert 'motor stopped' in node_log(out / 'logs', 'stepper_pfm')
@@ -332,7 +332,7 @@ def test_an_open_loop_run_identifies_the_simulated_winch(tmp_path):
     result = subprocess.run(
         ['bash', str(ROOT / 'scripts' / 'open_loop.sh'), '--params', str(CONFIG / 'tank.yaml'),
          '--set', 'sim_plant.lag=0.3', '--profile', '800:2 0:1 -800:2 0:1 1200:1 0:1',
-         '--out', str(out)], env=ros_env(), capture_output=True, text=True, timeout=120)
+         '--out', str(out)], env=ros_env(), capture_output=True, text=True, timeout=scaled(120))
     assert result.returncode == 0, result.stdout + result.stderr
     identified = (out / 'identified.yaml').read_text()
     values = dict(line.split(':') for line in identified.splitlines()
@@ -412,7 +412,7 @@ def test_a_board_unplugged_mid_cast_and_a_payload_held_fast_are_caught(stacks, t
     time.sleep(3.5)
     subprocess.run(['kill', '-USR2', emulator[0]], check=True)  # the payload sticks
     stepper_log = out / 'logs' / 'stepper_pfm.log'
-    deadline = time.monotonic() + 30.0
+    deadline = time.monotonic() + scaled(30.0)
     while time.monotonic() < deadline and 'stall or slack (latched' not in stepper_log.read_text():
         time.sleep(0.1)
     # Latched: the motor is held and the cast waits, paused, for the operator.
@@ -428,9 +428,9 @@ def test_a_board_unplugged_mid_cast_and_a_payload_held_fast_are_caught(stacks, t
     assert script.poll() is None  # still waiting: the monitor's timeout stops while paused
     subprocess.run(['kill', '-USR2', emulator[0]], check=True)  # the payload is freed
     release = subprocess.run([executable('winch_command'), '--release'], env=ros_env(),
-                             capture_output=True, text=True, timeout=60)
+                             capture_output=True, text=True, timeout=scaled(60))
     assert release.returncode == 0, release.stdout + release.stderr
-    output, _ = script.communicate(timeout=90)
+    output, _ = script.communicate(timeout=scaled(90))
     assert script.returncode == 0, output  # the rest of the cast ran from where it stopped
     stepper = stepper_log.read_text()
     assert 'stepper board:' in stepper and ('lost' in stepper or 'cannot open' in stepper)

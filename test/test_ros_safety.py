@@ -190,9 +190,8 @@ def test_a_false_tare_cannot_take_the_payload_past_the_cable_out_limit(start_sta
     command = probe.publisher(Float64, 'depth_command', COMMAND_QOS)
     assert probe.wait_for_subscriber(command)
     assert probe.spin_until(lambda: true_depth and depths, 10.0)
-    probe.spin_for(0.5)  # the planner has heard the depth
     assert abs(last(depths)) < 0.05 and abs(last(true_depth) - 1.8) < 0.05
-    command.publish(Float64(data=max_depth - 0.05))
+    assert probe.command(command, Float64(data=max_depth - 0.05))['accepted']
     # The old stepper let this run to 1.8 m past max_depth; the depth never said so.
     assert probe.spin_until(lambda: CABLE in last(safety, {}).get('holds', ())
                             or last(true_depth) > max_depth + 0.5, 30.0)

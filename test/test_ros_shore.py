@@ -43,6 +43,7 @@ from tether_mpc.io.outbox import Outbox
 from tether_mpc.nodes.qos import COMMAND_QOS
 from tether_mpc.nodes.qos import LATCHED_QOS
 from tether_mpc.stack import NODES
+from tether_mpc.stack import scaled
 from tether_mpc.tools.broker import Broker
 from tether_mpc.tools.shore import read_log
 
@@ -63,12 +64,12 @@ def shore(broker, user, *args, timeout=60):
     return subprocess.run([sys.executable, '-m', 'tether_mpc.tools.shore', '--host', HOST,
                            '--port', str(broker.port), '--ca', broker.ca, '--user', user,
                            '--password-file', broker.secret(user), *args],
-                          capture_output=True, text=True, timeout=timeout)
+                          capture_output=True, text=True, timeout=scaled(timeout))
 
 
 def wait(condition, timeout, probe=None):
     """Wait until ``condition()``; return whether it came (spinning ``probe`` meanwhile)."""
-    deadline = time.monotonic() + timeout
+    deadline = time.monotonic() + scaled(timeout)
     while time.monotonic() < deadline:
         if condition():
             return True
@@ -216,8 +217,14 @@ def test_a_fleet_commanded_and_logged_over_mqtt_losing_nothing(stacks, start_sta
         for buoy in runs:
             runs[buoy][0].stop()
         log.send_signal(signal.SIGINT)
-        log.wait(timeout=20)
-        broker.stop()
+        try:
+            log.wait(timeout=scaled(20))
+        except subprocess.TimeoutExpired:  # seen once on a loaded machine: not left running
+            log.kill()
+            log.wait()
+            raise
+        finally:
+            broker.stop()
     # Everything each buoy wrote to its outbox is in the log, or still waits in the outbox.
     for buoy in runs:
         box = Outbox(tmp_path / f'{buoy}.sqlite3', capacity=100000)

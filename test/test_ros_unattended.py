@@ -39,6 +39,7 @@ from tether_mpc.stack import NODES
 from tether_mpc.stack import Probe
 from tether_mpc.stack import ros_env
 from tether_mpc.stack import Stack
+from tether_mpc.stack import scaled
 
 pytestmark = pytest.mark.ros
 
@@ -58,7 +59,7 @@ def utc_text(seconds):
 
 def send(namespace, *args):
     return subprocess.run(['bash', str(ROOT / 'scripts' / 'send.sh'), '--namespace', namespace,
-                           *args], env=ros_env(), capture_output=True, text=True, timeout=60)
+                           *args], env=ros_env(), capture_output=True, text=True, timeout=scaled(60))
 
 
 class Watch:
@@ -108,7 +109,7 @@ def kill_everything(stack):
     for process in stack.processes.values():
         process.send_signal(signal.SIGKILL)
     for process in stack.processes.values():
-        process.wait(timeout=10)
+        process.wait(timeout=scaled(10))
 
 
 def test_a_mission_survives_every_process_killed_mid_cast(stacks, tmp_path):

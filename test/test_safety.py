@@ -117,6 +117,24 @@ def test_a_payload_that_follows_is_no_stall_even_with_a_cross_current_or_a_rever
     assert run(safety, 1.0, -1000.0, reversing, start=1.0)[1] is None
 
 
+@pytest.mark.parametrize('delay', [0.1, 0.25, 0.4])
+def test_a_turn_read_late_is_no_stall_and_a_payload_held_after_it_still_is(delay):
+    # The depth read `delay` s late (a loaded computer) around a turn at full speed: before,
+    # a window centred on the turn moved 0 m against 0.1 m expected and latched a stall.
+    for turn in (0.6, 1.0, 1.4, 1.8, 2.2):
+        safety = guard()
+
+        def late(t):
+            t = max(0.0, t - delay)
+            return 2.0 + 0.5 * (t if t < turn else 2.0 * turn - t)
+        assert run(safety, turn, 1000.0, late)[1] is None, turn
+        assert run(safety, 3.0, -1000.0, late, start=turn)[1] is None, turn
+    # Held fast right after a turn: caught once the window has no turn in it.
+    safety = guard()
+    assert run(safety, 1.0, 1000.0, lambda t: 2.0 + 0.5 * t)[1] is None
+    assert run(safety, 3.0, -1000.0, lambda t: 2.5, start=1.0) == (0.0, STALL)
+
+
 def test_a_move_that_overruns_its_plan_stops_the_motor():
     safety = guard(overrun_time=5.0, overrun_tolerance=0.2)
     safety.plan(6.0, 10.0)  # planned to arrive at 6 m at t = 10 s

@@ -25,37 +25,30 @@ import pytest
 from tether_mpc.core.dmc import DMC
 from tether_mpc.core.dmc import PAPER
 from tether_mpc.tools.compare import compare
-from tether_mpc.tools.compare import ratios
 from tether_mpc.tools.compare import run_shipped
 from tether_mpc.tools.sim import main
 from tether_mpc.tools.sim import simulate
+from tether_mpc.tools.spread import BOUNDS
+from tether_mpc.tools.spread import ensemble_ratios
+from tether_mpc.tools.spread import shipped_ensembles
+from tether_mpc.tools.spread import TARGET
 
 SHIPPED = {name: (table2, runs) for name, table2, runs in run_shipped()}
-# Paper mode is at the time-optimal bound on this run (docs/benchmarks.md, "Where the targets
-# are not met"): dmc must still beat it, but half its MSE, and a tenth of its pulse-rate variation
-# with four full-speed corrections to make, are out of physical reach. The figures reached
-# are pinned so that a regression fails.
-AT_PHYSICAL_BOUND = {'tank test 3, displacements'}
-# Runs that reach half the paper's MSE but where a tenth of its pulse-rate variation is out of
-# physical reach: the paper saturates on them, so its variation is low, and merely following
-# the setpoint within the limit needs more (test_the_pulse_rate_target_is_out_of_reach_...).
-# The pulse-rate variation reached (0.177 of the paper's) is pinned with some room.
-TV_OUT_OF_REACH = {'calibrated tank test 2': 0.2}
+# The paper's controller saturates and limit-cycles on noisy depth, so rounding (another BLAS
+# kernel, another CPU) sends it down another path: its figures are compared as the mean of an
+# ensemble of runs nudged at 1e-12, dmc's (unmoved by the nudges) as one run. The bounds, the
+# targets but where they are out of physical reach, are in tools/spread.py with their margins.
+ENSEMBLES = {name: figures for name, _, figures in shipped_ensembles()}
 
 
 @pytest.mark.parametrize('name', sorted(SHIPPED))
 def test_dmc_beats_the_paper_on_every_shipped_run(name):
     table2, runs = SHIPPED[name]
-    ratio = ratios(runs)
-    if name in AT_PHYSICAL_BOUND:
-        assert ratio['true_mse_ratio'] < 0.75
-        assert ratio['pulse_rate_tv_ratio'] < 0.15
-    elif name in TV_OUT_OF_REACH:
-        assert ratio['true_mse_ratio'] <= 0.5
-        assert ratio['pulse_rate_tv_ratio'] < TV_OUT_OF_REACH[name]
-    else:
-        assert ratio['true_mse_ratio'] <= 0.5
-        assert ratio['pulse_rate_tv_ratio'] <= 0.1
+    figures = ENSEMBLES[name]
+    mse_bound, tv_bound = BOUNDS.get(name, TARGET)
+    assert figures['true_mse_ratio'] < mse_bound
+    assert figures['pulse_rate_tv_ratio'] < tv_bound
+    assert figures['dmc_summary'] == runs[DMC].summary  # the ensemble's first run is the run
     if table2 is not None:
         assert runs[DMC].summary['mse_m2'] < table2
 
@@ -188,10 +181,11 @@ def test_dmc_meets_the_targets_with_the_model_gain_off(factor):
     folder = config_dir()
     parameters = collect_parameters([folder / 'tank.yaml'], [
         'sim_plant.noise_std=0.002', f'dmc_controller.model_gain={1e-4 * factor}'])
-    runs = compare(load_cast(folder / 'casts/tank.yaml'), parameters, seed=7)
-    ratio = ratios(runs)
-    assert ratio['true_mse_ratio'] <= 0.5
-    assert ratio['pulse_rate_tv_ratio'] <= 0.1
+    plan = load_cast(folder / 'casts/tank.yaml')
+    runs = compare(plan, parameters, seed=7)
+    figures = ensemble_ratios(plan, parameters, seed=7)
+    assert figures['true_mse_ratio'] <= 0.5
+    assert figures['pulse_rate_tv_ratio'] <= 0.1
     assert runs[DMC].summary['final_model_gain'] == pytest.approx(1e-4, rel=0.02)
     assert runs[PAPER].summary['final_model_gain'] == 1e-4 * factor
 
@@ -206,7 +200,7 @@ def _setpoint_rates(run, plant_settings, depth_per_pulse, max_pulse_rate):
     return np.clip(rates, -max_pulse_rate, max_pulse_rate)
 
 
-@pytest.mark.parametrize('name', sorted(TV_OUT_OF_REACH))
+@pytest.mark.parametrize('name', ['calibrated tank test 2'])
 def test_the_pulse_rate_target_is_out_of_reach_where_it_is_excused(name):
     # The winch's own cast, open loop: the pulse rate that pays out exactly the cable the
     # setpoint needs at the plant's tether angle, clipped to the limit (on test 2's 62 deg

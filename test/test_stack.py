@@ -134,3 +134,20 @@ def test_a_restart_keeps_the_previous_runs_logs_and_those_of_the_ten_latest_runs
     kept = sorted(tmp_path.glob('logs-2*'))
     assert len(kept) == 10 and not older[1].exists() and new[0] in kept
     assert (kept[-1] / 'recorder.log').read_text() == 'second\n'
+
+
+def test_deadlines_stretch_by_the_time_scale_the_session_measured(monkeypatch):
+    from tether_mpc import stack
+    monkeypatch.setenv(stack.TIME_SCALE_VARIABLE, '2.5')
+    assert stack.time_scale() == 2.5 and stack.scaled(4.0) == 10.0
+    for bad in ('0.5', 'nan', 'fast', '1000'):
+        monkeypatch.setenv(stack.TIME_SCALE_VARIABLE, bad)
+        with pytest.raises(ValueError, match=stack.TIME_SCALE_VARIABLE):
+            stack.time_scale()
+    # Measured where unset, and kept for the processes the session starts.
+    monkeypatch.delenv(stack.TIME_SCALE_VARIABLE)
+    monkeypatch.setattr(stack, 'CALIBRATION_REFERENCE', 1e-9)  # any machine is slower
+    assert stack.time_scale() == stack.MAX_TIME_SCALE
+    assert float(stack.os.environ[stack.TIME_SCALE_VARIABLE]) == stack.MAX_TIME_SCALE
+    monkeypatch.setattr(stack, 'CALIBRATION_REFERENCE', 1e9)  # or faster: never below 1
+    assert stack.measure_time_scale(workers=2, repeats=1) == 1.0

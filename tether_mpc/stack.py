@@ -44,6 +44,75 @@ def executable(name):
     return str(EXECUTABLES / name)
 
 
+# What the calibration work takes on the machine the tests' deadlines were written for (the
+# 2-core CI machine, idle; 0.37-0.53 s there with a CPU burner on one core), s.
+CALIBRATION_REFERENCE = 0.26
+CALIBRATION_WORKERS = 2
+MAX_TIME_SCALE = 8.0
+TIME_SCALE_VARIABLE = 'TETHER_TIME_SCALE'
+
+
+def _calibration_work():
+    total = 0
+    for value in range(2_000_000):
+        total += value * value % 7
+    return total
+
+
+def measure_time_scale(workers=CALIBRATION_WORKERS, repeats=5):
+    """
+    Return how much slower than the reference machine this one is now, at least 1.
+
+    ``workers`` forked processes each run the same pure-Python work at once, as the stack's
+    processes contend for the cores; the median of ``repeats`` wall times over the
+    reference's. A slow CPU and a machine busy with other work both show, since the workers
+    must share what cores are left. About a second.
+    """
+    walls = []
+    for _ in range(repeats):
+        begun = time.monotonic()
+        children = []
+        for _ in range(workers):
+            child = os.fork()
+            if child == 0:  # pragma: no cover (the child)
+                try:
+                    _calibration_work()
+                finally:
+                    os._exit(0)
+            children.append(child)
+        for child in children:
+            os.waitpid(child, 0)
+        walls.append(time.monotonic() - begun)
+    return min(MAX_TIME_SCALE, max(1.0, sorted(walls)[len(walls) // 2] / CALIBRATION_REFERENCE))
+
+
+def time_scale():
+    """
+    Return the factor by which the harness stretches its deadlines on this machine.
+
+    ``TETHER_TIME_SCALE`` from the environment (the test session measures it once at its start,
+    :func:`measure_time_scale`, and sets it, so a stack that is starting does not slow its own
+    measurement); measured now when unset. Only deadlines stretch: a condition met early
+    ends the wait as early.
+    """
+    text = os.environ.get(TIME_SCALE_VARIABLE)
+    if text is None:
+        os.environ[TIME_SCALE_VARIABLE] = f'{measure_time_scale():.3f}'
+        text = os.environ[TIME_SCALE_VARIABLE]
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f'{TIME_SCALE_VARIABLE} must be a number >= 1, got {text!r}') from None
+    if not (math.isfinite(value) and 1.0 <= value <= 100.0):
+        raise ValueError(f'{TIME_SCALE_VARIABLE} must be a number from 1 to 100, got {text!r}')
+    return value
+
+
+def scaled(seconds):
+    """Return a deadline of ``seconds`` on the reference machine, stretched for this one."""
+    return seconds * time_scale()
+
+
 def node_log(folder, name):
     """
     Return what node ``name`` logged in ``folder``: its ``NAME.log``, or its lines of ``buoy.log``.
@@ -97,7 +166,7 @@ class Stack:
 
     def kill(self, name, sig=signal.SIGKILL):
         self.processes[name].send_signal(sig)
-        self.processes[name].wait(timeout=10)
+        self.processes[name].wait(timeout=scaled(10))
 
     def stop(self):
         """SIGINT every process still running; return their exit codes (by executable)."""
@@ -107,7 +176,7 @@ class Stack:
         codes = {}
         for name, process in self.processes.items():
             try:
-                codes[name] = process.wait(timeout=10)
+                codes[name] = process.wait(timeout=scaled(10))
             except subprocess.TimeoutExpired:
                 process.kill()
                 codes[name] = process.wait()
@@ -129,6 +198,7 @@ class Probe:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.records = {}
+        self._results = None  # command_result, once a command is sent
 
     def record(self, message_type, topic, qos, field=lambda m: m.data):
         """Record ``(time, field(message))`` of each message on ``topic``."""
@@ -146,8 +216,12 @@ class Probe:
             self.executor.spin_once(timeout_sec=0.02)
 
     def spin_until(self, condition, timeout):
-        """Spin until ``condition()`` is true; return whether it became true in time."""
-        end = time.monotonic() + timeout
+        """
+        Spin until ``condition()`` is true; return whether it became true in time.
+
+        ``timeout`` is of the reference machine, stretched by :func:`time_scale` here.
+        """
+        end = time.monotonic() + scaled(timeout)
         while time.monotonic() < end:
             if condition():
                 return True
@@ -158,6 +232,35 @@ class Probe:
         """Return the result of ``future`` once done, spinning (None if it timed out)."""
         self.spin_until(future.done, timeout)
         return future.result() if future.done() else None
+
+    def command(self, publisher, message, node='trajectory_publisher', timeout=10.0):
+        """
+        Publish a command until ``node`` answers it taken on ``command_result``; return the answer.
+
+        A planner that has not heard a depth yet refuses a depth command ("no depth reading
+        yet"): the command is sent again until one is taken, so a test waits on that instead of
+        sleeping for the depth to arrive. Any other refusal is returned as it is (None: no
+        answer in time).
+        """
+        import json
+        from std_msgs.msg import String
+        from .nodes.qos import RESULT_QOS
+        if self._results is None:
+            self._results = self.record(String, 'command_result', RESULT_QOS,
+                                        lambda m: json.loads(m.data))
+        topic = publisher.topic_name.rsplit('/', 1)[-1]
+        end = time.monotonic() + scaled(timeout)
+        while time.monotonic() < end:
+            seen = len(self._results)
+            publisher.publish(message)
+            self.spin_until(lambda: any(answer['node'] == node and answer['command'] == topic
+                                        for _, answer in self._results[seen:]), 1.0)
+            answers = [answer for _, answer in self._results[seen:]
+                       if answer['node'] == node and answer['command'] == topic]
+            if answers and (answers[-1]['accepted']
+                            or 'no depth reading yet' not in answers[-1]['reason']):
+                return answers[-1]
+        return None
 
     def parameter_client(self, node_name):
         """Return an AsyncParameterClient of ``node_name`` (in the probe's namespace), ready."""
@@ -183,7 +286,7 @@ def start_cast_script(out, *args, timeout=40.0, env=None):
     script = subprocess.Popen(
         ['bash', str(SCRIPTS / 'run_cast.sh'), '--quiet', '--out', str(out), *args],
         env=env or ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.monotonic() + timeout
+    deadline = time.monotonic() + scaled(timeout)
     while time.monotonic() < deadline and script.poll() is None and 'plan 1' not in node_log(
             Path(out) / 'logs', 'trajectory_publisher'):
         time.sleep(0.1)
@@ -193,7 +296,8 @@ def start_cast_script(out, *args, timeout=40.0, env=None):
 def run_cast_script(*args, timeout=120, env=None):
     """Run scripts/run_cast.sh to its end; return the CompletedProcess."""
     return subprocess.run(['bash', str(SCRIPTS / 'run_cast.sh'), '--quiet', *args],
-                          env=env or ros_env(), capture_output=True, text=True, timeout=timeout)
+                          env=env or ros_env(), capture_output=True, text=True,
+                          timeout=scaled(timeout))
 
 
 def processes_of(run_folder):

@@ -350,7 +350,13 @@ class SafetyGuard:
         if len(self._window) < 2 or self._window[-1][0] - self._window[0][0] < 0.9 * s.stall_time:
             return None
         # Net travel, signed: a reversal inside the window is not mistaken for a stall.
-        expected = (self._window[-1][2] - self._window[0][2]) * self.depth_per_pulse
+        pulses = [entry[2] for entry in self._window]
+        expected = (pulses[-1] - pulses[0]) * self.depth_per_pulse
+        # Nor judged at all while the window holds one: the net travel of a window around a turn
+        # is small and a depth reading late by a tenth of a second (a loaded computer, a slow
+        # sensor) cancels it; a payload held fast is caught a window after the turn.
+        if (max(pulses) - min(pulses)) * self.depth_per_pulse - abs(expected) > s.stall_travel:
+            return None
         moved = self._window[-1][1] - self._window[0][1]
         if abs(expected) >= s.stall_travel and moved * (1.0 if expected > 0 else -1.0) < (
                 s.stall_fraction * abs(expected)):
