@@ -40,8 +40,8 @@ from tether_mpc.stack import NODES
 from tether_mpc.stack import Probe
 from tether_mpc.stack import processes_of
 from tether_mpc.stack import ros_env
-from tether_mpc.stack import start_cast_script
 from tether_mpc.stack import scaled
+from tether_mpc.stack import start_cast_script
 import yaml
 
 pytestmark = pytest.mark.ros

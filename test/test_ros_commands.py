@@ -369,10 +369,10 @@ def test_a_hold_until_settled_ends_early_and_every_hold_is_reported(start_stack,
     # A winch that follows the setpoint exactly: the depth settles at once in every hold.
     probe.node.create_timer(0.02, lambda: depth.publish(Float64(data=last(setpoints, 0.0))))
     assert probe.wait_for_subscriber(cast) and probe.wait_for_subscriber(command)
-    assert probe.command(cast, String(data='segments: [{depth: 0.5, move_time: 1.0, hold_time: '
-                                          '30.0, settle: {tolerance: 0.02, time: 1.0}}, '
-                                          '{depth: 0.3, move_time: 1.0, hold_time: 1.0}]'))[
-        'accepted']
+    settling = String(data='segments: [{depth: 0.5, move_time: 1.0, hold_time: 30.0, '
+                      'settle: {tolerance: 0.02, time: 1.0}}, '
+                      '{depth: 0.3, move_time: 1.0, hold_time: 1.0}]')
+    assert probe.command(cast, settling)['accepted']
     assert probe.spin_until(lambda: last(states, {}).get('state') == DONE, 15.0), (
         stack.log('trajectory_publisher')[-2000:])
     settled_state = next(s for _, s in states if s.get('settled'))

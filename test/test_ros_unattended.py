@@ -38,8 +38,8 @@ from tether_mpc.nodes.qos import SENSOR_QOS
 from tether_mpc.stack import NODES
 from tether_mpc.stack import Probe
 from tether_mpc.stack import ros_env
-from tether_mpc.stack import Stack
 from tether_mpc.stack import scaled
+from tether_mpc.stack import Stack
 
 pytestmark = pytest.mark.ros
 
@@ -59,7 +59,8 @@ def utc_text(seconds):
 
 def send(namespace, *args):
     return subprocess.run(['bash', str(ROOT / 'scripts' / 'send.sh'), '--namespace', namespace,
-                           *args], env=ros_env(), capture_output=True, text=True, timeout=scaled(60))
+                           *args], env=ros_env(), capture_output=True, text=True,
+                          timeout=scaled(60))
 
 
 class Watch:
