@@ -120,14 +120,17 @@ def test_a_sender_without_an_answer_or_a_listener_exits_1(stacks, tmp_path):
     stacks.append(mute)
     mute.node.create_subscription(Empty, 'tare', lambda message: None, COMMAND_QOS)
     mute.publisher(String, 'command_result', COMMAND_QOS)
-    sender = subprocess.Popen([executable('winch_command'), '--tare', '--timeout', '3',
+    # The sender's wait covers discovering the stand-in too: stretched on a slow machine.
+    wait = f'{scaled(3.0):g}'
+    sender = subprocess.Popen([executable('winch_command'), '--tare', '--timeout', wait,
                                '--ros-args', '-r', '__ns:=/mute_test'], env=ros_env(),
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     stacks.append(sender)
     while sender.poll() is None:
         mute.spin_for(0.1)  # the stand-in must be discoverable while the sender waits
     assert sender.returncode == 1
-    assert 'no answer from depth_sensor in 3 s' in sender.stderr.read()
+    errors = sender.stderr.read()
+    assert f'no answer from depth_sensor in {wait} s' in errors, errors
 
     nobody = send_command('/nobody_here', '--depth', '1.0', '--timeout', '2')
     assert nobody.returncode == 1 and 'does not listen' in nobody.stderr

@@ -194,7 +194,8 @@ def test_killing_the_controller_stops_the_stepper_within_the_watchdog_time(start
     assert probe.spin_until(lambda: last(rates) == 0.0, 5.0)
     stopped = next(t for t, v in rates if t > killed and v == 0.0)
     # The watchdog's time: command_timeout (0.25 s), then the ramp at max_pulse_accel
-    # (at most 1500 / 6000 = 0.25 s), plus the watchdog's own 20 ms tick.
+    # (at most 1500 / 6000 = 0.25 s), plus the watchdog's own 20 ms tick. A safety figure,
+    # not stretched: it holds with a CPU burner on one of two cores (test.sh --under-load).
     assert stopped - killed < 0.25 + 0.25 + 0.1
     assert 'no winch/cmd_vel for' in stack.log('stepper_pfm')
     probe.spin_for(0.5)
