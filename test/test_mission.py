@@ -400,3 +400,136 @@ def test_a_mission_with_every_slot_past_says_nothing_would_run():
     assert 'nothing would run' in past.nothing_to_run()
     assert MissionRunner(mission(count=3), T0).nothing_to_run() is None
     assert MissionRunner(mission(count=None), T0 + 1e6).nothing_to_run() is None  # no end
+
+
+# A clock that lies: the wall time stepped with is the real time plus an error that changes.
+
+YEAR = 365 * 86400.0
+
+
+def run_lying(runner, stack, start, end, error, step=5.0):
+    """Step from real ``start`` to ``end`` with the wall clock ``error(real)`` s off."""
+    real = start
+    while real <= end:
+        now = real + error(real)
+        before = len(stack.casts())
+        stack.take(now, runner.step(now, stack.inputs()))
+        stack.reals = getattr(stack, 'reals', []) + [real] * (len(stack.casts()) - before)
+        real += step
+        stack.steady += step
+    return real
+
+
+def cast_slots(stack):
+    return [action['slot'] for _, action in stack.casts()]
+
+
+def test_booted_a_year_ahead_then_corrected_the_mission_casts_on_its_slots():
+    taken = mission(count=10)
+    runner, stack = MissionRunner(taken, T0 - 100.0 + YEAR), FakeStack()
+    # A year ahead: every slot looks past, the mission ends done with nothing cast ...
+    run_lying(runner, stack, T0 - 100.0, T0 - 50.0, lambda real: YEAR)
+    assert runner.state['state'] == 'done' and not stack.casts()
+    # ... until the clock is corrected: the slots are due again, each cast at its time.
+    run_lying(runner, stack, T0 - 45.0, T0 + 10 * 600.0, lambda real: 0.0)
+    assert cast_slots(stack) == list(range(10))
+    assert [now for now, _ in stack.casts()] == [T0 + k * 600.0 for k in range(10)]
+    assert runner.state['state'] == 'done' and runner.state['counts']['done'] == 10
+    assert runner.state['counts']['missed'] == 0
+    assert runner.state['clock'][-1]['event'] == 'clock_back'
+
+
+def test_a_restart_on_the_right_clock_takes_back_what_a_year_ahead_clock_missed():
+    taken = mission(count=None)
+    runner, stack = MissionRunner(taken, T0 - 100.0), FakeStack()
+    run_lying(runner, stack, T0 - 100.0, T0 + 30.0, lambda real: 0.0)  # slot 0 done
+    run_lying(runner, stack, T0 + 35.0, T0 + 60.0, lambda real: YEAR)  # a year of slots missed
+    assert runner.state['counts']['missed'] > 50000
+    kept = json.loads(json.dumps(runner.progress()))
+    restarted = MissionRunner(parse_mission(taken.data), T0 + 100.0, kept)
+    run_lying(restarted, stack, T0 + 100.0, T0 + 1300.0, lambda real: 0.0)
+    # The cast the wrong clock sent as a slot a year on is kept at the slot it really ran at
+    # (by steady time): that slot a year on will run when it comes.
+    ahead = cast_slots(stack)[1]
+    assert ahead > 50000 and cast_slots(stack) == [0, ahead, 1, 2]
+    assert restarted.state['ran'] == [[0, 2]]
+    assert [run['slot'] for run in restarted.state['runs']] == [0, 0, 1, 2]
+    assert restarted.state['counts'] == {'done': 4, 'failed': 0, 'missed': 0, 'skipped': 0,
+                                         'interrupted': 0}
+    assert restarted.state['clock'][-1]['event'] == 'clock_back'
+
+
+def test_booted_at_2000_then_stepped_to_now_runs_no_slot_twice():
+    taken = mission(count=6)
+    runner, stack = MissionRunner(taken, T0 - 100.0), FakeStack()
+    run_lying(runner, stack, T0 - 100.0, T0 + 1230.0, lambda real: 0.0)  # slots 0 .. 2 done
+    kept = json.loads(json.dumps(runner.progress()))
+    y2000 = utc_seconds('2000-01-01T00:00:00Z', ())
+    # The computer boots with 2000 (no real-time clock), then NTP steps it to now.
+    restarted = MissionRunner(parse_mission(taken.data), y2000, kept)
+    run_lying(restarted, stack, T0 + 1300.0, T0 + 1400.0, lambda real: y2000 - T0)
+    assert restarted.state['state'] == 'waiting' and cast_slots(stack) == [0, 1, 2]
+    run_lying(restarted, stack, T0 + 1405.0, T0 + 3400.0, lambda real: 0.0)
+    assert cast_slots(stack) == [0, 1, 2, 3, 4, 5]
+    assert [now for now, _ in stack.casts()][3:] == [T0 + k * 600.0 for k in (3, 4, 5)]
+    assert restarted.state['state'] == 'done' and restarted.state['counts']['done'] == 6
+
+
+def test_two_hours_ahead_then_one_back_casts_at_once_and_never_twice():
+    taken = mission(count=None)
+    runner, stack = MissionRunner(taken, T0 - 100.0), FakeStack()
+
+    def error(real):
+        if real < T0 + 1500.0:
+            return 0.0
+        if real < T0 + 3000.0:
+            return 7200.0  # +2 h
+        if real < T0 + 9000.0:
+            return 3600.0  # then -1 h
+        return 0.0  # then right
+    run_lying(runner, stack, T0 - 100.0, T0 + 3 * 3600.0, error)
+    # A cast every interval of real time throughout: none lost to the +2 h step, none to the
+    # -1 h step (the schedule moves back to the slot then due), none to the correction.
+    assert stack.reals == [T0 + k * 600.0 for k in range(19)]
+    assert cast_slots(stack)[3:5] == [15, 16]  # as the +2 h clock named them
+    # Each cast is kept at the slot it really ran at (by steady time), none twice, none missed.
+    assert [run['slot'] for run in runner.state['runs']] == list(range(18))
+    assert runner.state['running']['slot'] == 18  # the last one, still under way
+    assert runner.state['ran'] == [[0, 17]] and runner.state['missed'] == []
+    assert runner.state['counts']['done'] == 18 and runner.state['counts']['missed'] == 0
+    assert sum(1 for e in runner.state['clock'] if e['event'] == 'clock_back') == 2
+
+
+def test_a_clock_not_trusted_never_ends_the_mission():
+    runner, stack = MissionRunner(mission(count=2), T0 + 7200.0), FakeStack()
+    inputs = stack.inputs()
+    inputs.trusted = False
+    runner.step(T0 + 7200.0, inputs)
+    assert runner.state['state'] == 'waiting' and 'not trusted' in runner.state['reason']
+    runner.step(T0 + 7201.0, stack.inputs())
+    assert runner.state['state'] == 'done'
+
+
+def test_records_name_the_boot_and_steady_time_and_a_cast_never_ends_before_it_starts():
+    runner, stack = MissionRunner(mission(), T0 - 10.0), FakeStack(duration=20.0)
+    real = T0 - 10.0
+    while real < T0 + 60.0:
+        inputs = stack.inputs()
+        inputs.boot = 'boot-a'
+        # The wall clock steps back 15 min mid-cast: the duration is steady time.
+        now = real - (900.0 if real > T0 + 5.0 else 0.0)
+        stack.take(now, runner.step(now, inputs))
+        real += 0.5
+        stack.steady += 0.5
+    done = runner.state['recent'][0]
+    assert done['result'] == 'done' and done['boot'] == 'boot-a'
+    assert 20.0 <= done['duration'] <= 21.0 and cast_slots(stack) == [0]
+
+
+def test_kept_progress_of_an_older_version_counts_every_slot_before_next_as_ran():
+    runner = MissionRunner(mission(count=10), T0 - 1.0)
+    run(runner, FakeStack(), T0 - 1.0, T0 + 30.0)
+    new_keys = ('ran', 'missed', 'runs', 'seen', 'clock')
+    old = {k: v for k, v in runner.progress().items() if k not in new_keys}
+    again = MissionRunner(mission(count=10), T0 - 1000.0, old)
+    assert again.state['ran'] == [[0, 0]] and again.state['seen'] < 0

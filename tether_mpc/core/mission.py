@@ -25,7 +25,14 @@ at most once (plus the one retry ``retry_once`` allows), slots whose time has pa
 run late, and the cast that was running when the process died is recorded ``interrupted``.
 
 Wall-clock UTC (s since the Unix epoch) is used for the schedule only; answer timeouts and
-time limits run on steady time (``Inputs.steady``, s).
+time limits run on steady time (``Inputs.steady``, s). The UTC time stepped with is the trusted
+time of :mod:`tether_mpc.core.clock_trust`, and it may prove wrong later: a clock that goes back
+by more than ``max_jump`` (while running, or across a restart) moves the schedule back to the
+slot it now says is due. What ran is kept by slot (``ran``: done, failed, skipped or
+interrupted, never run again; each record names the boot and steady time it ran at); slots
+recorded ``missed`` by the wrong clock are due again (``missed``, their counts taken back),
+and a mission the wrong clock ended ``done`` runs on. While the time is not trusted
+(``Inputs.trusted`` False: planned from a lower bound) the mission never ends.
 """
 
 from dataclasses import dataclass
@@ -72,6 +79,17 @@ ANSWER_TIMEOUT = 10.0
 TARE_TIMEOUT = 10.0
 # Results kept one by one in the progress (the counts keep them all).
 RECENT = 20
+# Ranges of slots kept by kind (ran, missed): beyond this the oldest are merged (ran: never
+# rerun) or dropped (missed: not due again after a clock goes back).
+MAX_RANGES = 100
+# Clock events kept in the progress.
+CLOCK_EVENTS = 10
+# Casts kept with their boot and steady time, to be placed again when the clock goes back.
+MAX_RUNS = 200
+# How far the latest UTC time seen may move before it is kept again, s.
+KEEP_SEEN = 600.0
+DEFAULT_MAX_JUMP = 60.0  # s
+ALL_HAD_TURN = 'every slot has had its turn'
 # Slot results.
 DONE_RESULT = 'done'
 FAILED = 'failed'
@@ -295,6 +313,16 @@ class Mission:
             return next((i for i, t in enumerate(self.times) if t >= moment), len(self.times))
         return max(0, int(math.ceil((moment - self.start) / self.interval - 1e-9)))
 
+    def nearest_slot(self, moment):
+        """Return the slot index whose time is nearest ``moment`` (UTC s), within the slots."""
+        if self.times:
+            after = self.first_slot_after(moment)
+            near = [i for i in (after - 1, after) if 0 <= i < len(self.times)]
+            return min(near, key=lambda i: abs(self.times[i] - moment))
+        index = max(0, int(math.floor((moment - self.start) / self.interval + 0.5)))
+        total = self.slots
+        return index if total is None else min(index, total - 1)
+
     def quiet_period(self, moment):
         """Return the quiet period ``moment`` (UTC s) is in, as "HH:MM-HH:MM", or None."""
         minute = (moment % 86400.0) / 60.0
@@ -476,6 +504,11 @@ class Inputs:
         The ``command_result`` answers heard since the last step (checked JSON objects).
     planner_listening : bool
         Whether the planner is subscribed to ``cast_plan`` (a plan sent now reaches it).
+    trusted : bool
+        Whether the UTC time stepped with is trusted (False: a lower bound, from the last
+        trusted time kept; the mission then never ends).
+    boot : str
+        This boot's id, kept with each record (steady time is of one boot).
 
     """
 
@@ -485,6 +518,48 @@ class Inputs:
     safety: dict = None
     answers: list = field(default_factory=list)
     planner_listening: bool = True
+    trusted: bool = True
+    boot: str = ''
+
+
+def add_range(ranges, low, high):
+    """Return ``ranges`` (sorted ``[low, high]`` slot ranges) with ``low .. high`` merged in."""
+    merged = []
+    for a, b in sorted([list(r) for r in ranges] + [[low, high]]):
+        if merged and a <= merged[-1][1] + 1:
+            merged[-1][1] = max(merged[-1][1], b)
+        else:
+            merged.append([a, b])
+    return merged
+
+
+def in_ranges(ranges, slot):
+    """Return the range holding ``slot``, or None."""
+    return next((r for r in ranges if r[0] <= slot <= r[1]), None)
+
+
+def remove_slot(ranges, slot):
+    """Return ``ranges`` without ``slot``."""
+    kept = []
+    for a, b in ranges:
+        if a <= slot <= b:
+            kept.extend(r for r in ([a, slot - 1], [slot + 1, b]) if r[0] <= r[1])
+        else:
+            kept.append([a, b])
+    return kept
+
+
+def cut_ranges(ranges, low):
+    """Return ``ranges`` without the slots from ``low`` on, and how many slots were cut."""
+    kept, cut = [], 0
+    for a, b in ranges:
+        if b < low:
+            kept.append([a, b])
+        else:
+            cut += b - max(a, low) + 1
+            if a < low:
+                kept.append([a, low - 1])
+    return kept, cut
 
 
 def winch_not_ready(inputs):
@@ -519,6 +594,9 @@ class MissionRunner:
         Progress kept from an earlier run of the same mission (:meth:`progress`). A slot that
         was running then is recorded ``interrupted`` (never run again) and the mission goes on
         at its next slot, once the winch is ready.
+    max_jump : float, optional
+        A UTC time this much before the latest one seen is a clock gone back (s): the
+        schedule moves back to the slot due by it, slots already run skipped.
 
     Actions (dicts): ``{'send': 'cast_plan', 'text': ..., 'slot': k, 'attempt': n}``,
     ``{'send': 'depth_command', 'value': 0.0}``, ``{'send': 'tare'}``, and
@@ -527,20 +605,31 @@ class MissionRunner:
 
     """
 
-    def __init__(self, mission, now=0.0, progress=None):
+    def __init__(self, mission, now=0.0, progress=None, max_jump=DEFAULT_MAX_JUMP):
         self.mission = mission
+        self.max_jump = float(max_jump)
         self.changed = True
+        self._inputs = None  # the inputs of the step under way (for the records)
+        self._place_runs = False  # the clock went back at start: place the casts at 1st step
         self._not_ready = None  # (slot, reason) while a due slot waits for the winch
         self._run = None  # the cast under way: steady times, plan number, what it waits for
         self._startup = []  # actions of the first step (an interrupted cast's log line)
         if progress is None:
-            first = mission.first_slot_after(now - mission.start_window)
+            # No time known (None): every slot is a candidate until one is.
+            first = 0 if now is None else mission.first_slot_after(now - mission.start_window)
             self.state = {'mission': mission.digest, 'name': mission.name, 'state': WAITING_STATE,
                           'next': first, 'first': first, 'running': None, 'retry': None,
                           'counts': {result: 0 for result in RESULTS}, 'retried': 0,
-                          'holds': 0, 'recent': [], 'reason': '', 'stop_after_cast': False}
+                          'holds': 0, 'recent': [], 'reason': '', 'stop_after_cast': False,
+                          'ran': [], 'missed': [], 'runs': [], 'clock': [],
+                          'seen': -1e300 if now is None else now}
         else:
             self.state = _checked_progress(progress, mission)
+            if now is None:
+                now = self.state['seen']
+            elif now < self.state['seen'] - self.max_jump:
+                self._rewind(now, self._startup, 'since the progress was kept')
+                self._place_runs = True
             running = self.state['running']
             if running is not None:
                 self.state['running'] = None
@@ -552,6 +641,7 @@ class MissionRunner:
                     'slot once the winch is ready')})
                 if self.state['stop_after_cast']:
                     self._end(STOPPED, 'stopped after the current cast (mission_stop)')
+        self._seen_kept = self.state['seen']
 
     # The progress kept across restarts.
     def progress(self):
@@ -603,6 +693,18 @@ class MissionRunner:
 
         """
         actions, self._startup = self._startup, []
+        self._inputs = inputs
+        if now < self.state['seen'] - self.max_jump:
+            self._rewind(now, actions, 'while running')
+            self._place_runs = True
+        if self._place_runs:
+            self._place_runs = False
+            self._place(now, inputs, actions)
+        if now > self.state['seen']:
+            self.state['seen'] = now
+            if now - self._seen_kept > KEEP_SEEN:
+                self.changed = True  # kept now and then: a restart compares with it
+                self._seen_kept = now
         if self.state['running'] is not None:
             self._follow(now, inputs, actions)
         if self.state['running'] is None and not self.finished:
@@ -617,9 +719,20 @@ class MissionRunner:
         mission = self.mission
         while True:
             slot = self.state['next']
+            ran = in_ranges(self.state['ran'], slot)
+            if ran is not None:
+                self.state['next'] = ran[1] + 1  # run before a clock went back: not again
+                self.changed = True
+                continue
             due = mission.slot_time(slot)
+            if due is None and not inputs.trusted:
+                why = 'the last slot is past by a clock not trusted yet: waiting for it'
+                if self.state['state'] != WAITING_STATE or self.state['reason'] != why:
+                    self.state['state'], self.state['reason'] = WAITING_STATE, why
+                    self.changed = True
+                return
             if due is None:
-                self._end(FINISHED, 'every slot has had its turn')
+                self._end(FINISHED, ALL_HAD_TURN)
                 actions.append({'log': 'info', 'text': f'mission {mission.name}: done'})
                 return
             if now < due:
@@ -658,6 +771,9 @@ class MissionRunner:
         total = mission.slots
         if total is not None:
             last = min(last, total - 1)
+        ahead = [r[0] for r in self.state['ran'] if r[0] > slot]
+        if ahead:
+            last = min(last, min(ahead) - 1)  # a slot that ran is never counted missed
         count = last - slot + 1
         reason = (f'its time passed {now - mission.slot_time(slot):.0f} s before the mission '
                   'node could start it (not run late)')
@@ -670,7 +786,8 @@ class MissionRunner:
         index = slot % len(self.mission.casts)
         self._not_ready = None
         self.state['running'] = {'slot': slot, 'attempt': attempt, 'cast': index,
-                                 'started': utc_text(now), 'plan': None}
+                                 'started': utc_text(now), 'plan': None,
+                                 'steady': inputs.steady, 'boot': inputs.boot}
         self.state['state'] = STOPPING if self.state['stop_after_cast'] else RUNNING
         self.changed = True
         self._run = {'sent': None, 'plan': None, 'resumed': None, 'tare_sent': None,
@@ -799,7 +916,8 @@ class MissionRunner:
         if self.state['stop_after_cast'] and not self.finished:
             self._end(STOPPED, 'stopped after the current cast (mission_stop)')
 
-    def _record(self, slot, result, reason, attempts, now, last=None):
+    def _record(self, slot, result, reason, attempts, now, last=None, running=None):
+        running = running or self.state['running']
         if self.state['running'] is not None and self.state['running']['slot'] == slot:
             self.state['running'] = None
             self._run = None
@@ -807,10 +925,95 @@ class MissionRunner:
         self.state['counts'][result] += 1
         entry = {'slot': slot, 'result': result, 'reason': reason, 'attempts': attempts,
                  'time': utc_text(now)}
+        inputs = self._inputs
+        if inputs is not None:
+            entry.update(boot=inputs.boot, steady=round(inputs.steady, 3))
+            if running and running['slot'] == slot and running.get('steady') is not None \
+                    and running.get('boot') == inputs.boot:
+                entry['duration'] = round(inputs.steady - running['steady'], 3)
         self.state['recent'] = (self.state['recent'] + [entry])[-RECENT:]
-        self.state['next'] = max(self.state['next'], (slot if last is None else last) + 1)
+        end = (slot if last is None else last) + 1
+        if result == MISSED:
+            self.state['missed'] = add_range(self.state['missed'], slot, end - 1)[-MAX_RANGES:]
+        else:
+            ranges = add_range(self.state['ran'], slot, slot)
+            while len(ranges) > MAX_RANGES:  # merge the oldest two: never run, conservatively
+                ranges[:2] = [[ranges[0][0], ranges[1][1]]]
+            self.state['ran'] = ranges
+            if result != SKIPPED and running and running['slot'] == slot and \
+                    running.get('steady') is not None:
+                run = {'slot': slot, 'boot': running.get('boot', ''),
+                       'steady': running['steady']}
+                self.state['runs'] = (self.state['runs'] + [run])[-MAX_RUNS:]
+        if self.state['next'] >= slot:  # a slot after a clock went back leaves next where it is
+            self.state['next'] = max(self.state['next'], end)
         if not self.finished:
             self.state['state'] = STOPPING if self.state['stop_after_cast'] else WAITING_STATE
+        self.changed = True
+
+    def _rewind(self, now, actions, when):
+        """Move the schedule back to the slot due at ``now``: the clock went back ``when``."""
+        state, mission = self.state, self.mission
+        seen = state['seen']
+        due = mission.first_slot_after(now - mission.start_window)
+        event = {'event': 'clock_back', 'from': utc_text(seen), 'to': utc_text(now)}
+        state['clock'] = (state['clock'] + [event])[-CLOCK_EVENTS:]
+        state['seen'] = now
+        self.changed = True
+        text = (f'the clock went back {seen - now:.0f} s {when} ({utc_text(seen)} -> '
+                f'{utc_text(now)})')
+        if due >= state['next']:
+            actions.append({'log': 'warning', 'text': f'{text}: the schedule stays at slot '
+                            f'{state["next"]}'})
+            return
+        state['missed'], again = cut_ranges(state['missed'], due)
+        state['counts'][MISSED] -= again
+        before = state['next']
+        state['next'] = due
+        state['first'] = min(state['first'], due)
+        if state['state'] == FINISHED and state['reason'] == ALL_HAD_TURN:
+            state['state'], state['reason'] = WAITING_STATE, ''
+        actions.append({'log': 'warning', 'text': (
+            f'{text}: the schedule moves back from slot {before} to slot {due}; {again} '
+            'slot(s) recorded missed by the wrong clock are due again, slots that ran are not '
+            'run again')})
+
+    def _place(self, now, inputs, actions):
+        """
+        Give each cast of this boot the slot it really ran at, by the clock now and steady time.
+
+        A cast run under a clock that was wrong ran at ``now - (steady now - its steady)``: that
+        slot ran, the one the wrong clock named did not (and is due if still to come).
+        """
+        state, moved = self.state, 0
+        for run in state['runs']:
+            if run['boot'] != inputs.boot or run['steady'] > inputs.steady:
+                continue
+            slot = self.mission.nearest_slot(now - (inputs.steady - run['steady']))
+            if slot != run['slot']:
+                state['ran'] = add_range(remove_slot(state['ran'], run['slot']), slot, slot)
+                run['slot'] = slot
+                moved += 1
+        missed = state['missed']
+        for low, high in state['ran']:
+            kept = []
+            for a, b in missed:
+                kept.extend(x for x in ([a, min(b, low - 1)], [max(a, high + 1), b])
+                            if x[0] <= x[1])
+            missed = kept
+        before = sum(b - a + 1 for a, b in state['missed'])
+        state['counts'][MISSED] -= before - sum(b - a + 1 for a, b in missed)
+        state['missed'] = missed
+        if moved:
+            self.changed = True
+            actions.append({'log': 'warning', 'text': (
+                f'{moved} cast(s) of this boot ran at other slots than the wrong clock said: '
+                'each is now kept at the slot it really ran at (by steady time)')})
+
+    def note_clock(self, event):
+        """Keep a clock event (``TrustedTime.update``'s) in the progress."""
+        kept = {'event': event['event'], 'text': event['text'][:200]}
+        self.state['clock'] = (self.state['clock'] + [kept])[-CLOCK_EVENTS:]
         self.changed = True
 
     def _end(self, state, reason):
@@ -836,12 +1039,24 @@ class MissionRunner:
                 'retry': state['retry']['slot'] if state['retry'] else None,
                 'last': state['recent'][-1] if state['recent'] else None,
                 'counts': dict(state['counts']), 'retried': state['retried'],
-                'holds': state['holds'], 'utc': utc_text(now)}
+                'holds': state['holds'], 'utc': utc_text(now),
+                'clock': state['clock'][-1] if state['clock'] else None}
 
 
 def _digest(text):
     # The planner's plan_digest: how its answer names the plan it answers.
     return hashlib.sha256(text.encode('utf-8', 'surrogatepass')).hexdigest()[:12]
+
+
+def _ranges(ranges):
+    """Return kept slot ranges checked: a list of ``[low, high]`` whole numbers, sorted."""
+    checked = []
+    for low, high in list(ranges)[:2 * MAX_RANGES]:
+        low, high = int(low), int(high)
+        if not 0 <= low <= high:
+            raise ValueError(f'slot range {low} .. {high}')
+        checked = add_range(checked, low, high)
+    return checked
 
 
 def _checked_progress(progress, mission):
@@ -858,12 +1073,27 @@ def _checked_progress(progress, mission):
                  'retried': int(progress['retried']), 'holds': int(progress['holds']),
                  'recent': list(progress['recent'])[-RECENT:],
                  'reason': str(progress['reason']),
-                 'stop_after_cast': bool(progress['stop_after_cast'])}
+                 'stop_after_cast': bool(progress['stop_after_cast']),
+                 # Kept since the clock could lie; an older file: every slot before next ran.
+                 'ran': _ranges(progress.get('ran', [[0, int(progress['next']) - 1]]
+                                             if int(progress['next']) > 0 else [])),
+                 'missed': _ranges(progress.get('missed', [])),
+                 'runs': [{'slot': int(r['slot']), 'boot': str(r['boot']),
+                           'steady': float(r['steady'])}
+                          for r in progress.get('runs', [])][-MAX_RUNS:],
+                 'seen': float(progress.get('seen', -math.inf)),
+                 'clock': [dict(e) for e in progress.get('clock', [])][-CLOCK_EVENTS:]}
+        if not math.isfinite(state['seen']):
+            state['seen'] = -1e300
         running = state['running']
         if running is not None:
             running = {'slot': int(running['slot']), 'attempt': int(running['attempt']),
                        'cast': int(running['cast']), 'started': str(running['started']),
-                       'plan': running.get('plan')}
+                       'plan': running.get('plan'), 'steady': running.get('steady'),
+                       'boot': str(running.get('boot', ''))}
+            if not isinstance(running['steady'], (int, float)) or isinstance(
+                    running['steady'], bool):
+                running['steady'] = None
             state['running'] = running
         if state['retry'] is not None:
             retry = state['retry']
