@@ -69,3 +69,23 @@ def test_a_new_bag_goes_into_the_day_folder_of_its_utc_date_under_a_free_name(tm
     assert new_bag_path(tmp_path, NOON, 2) == tmp_path / '2026-03-01' / '120000-plan2'
     _bag(tmp_path, '2026-03-01', '120000-plan2', 1)
     assert new_bag_path(tmp_path, NOON, 2) == tmp_path / '2026-03-01' / '120000-plan2-2'
+
+
+def test_the_sequence_never_goes_back_and_misdated_bags_go_in_the_order_made(tmp_path):
+    from tether_mpc.io.bag_folders import last_sequence
+    from tether_mpc.io.bag_folders import take_sequence
+    assert last_sequence(tmp_path) == 0 and take_sequence(tmp_path) == 1
+    y2000 = calendar.timegm((2000, 1, 1, 0, 1, 30))
+    made = []
+    # One cast recorded while the clock said 2000, then four once it was right: each closed
+    # bag is followed by the bound, as the recorder does.
+    for seconds, trusted in [(y2000, False)] + [(NOON + 600.0 * k, True) for k in range(4)]:
+        path = new_bag_path(tmp_path, seconds, len(made) + 1, take_sequence(tmp_path), trusted)
+        made.append(_bag(tmp_path, path.parent.name, path.name, 100))
+        enforce_total_size(tmp_path, 300, made[-1])
+    assert made[0].name == '000130-plan1-n000002-untrusted'
+    kept = [path for _, path, _ in cast_bags(tmp_path)]
+    assert kept == made[-3:]  # the three newest, not the one named 2000 kept past them
+    # Every bag deleted: the sequence goes on from its file, never back to 1.
+    enforce_total_size(tmp_path, 1, None)
+    assert cast_bags(tmp_path) == [] and take_sequence(tmp_path) == 7

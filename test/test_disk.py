@@ -163,3 +163,30 @@ def test_a_planner_that_started_again_starts_a_new_bag_even_under_the_same_numbe
 def test_a_negative_tail_is_refused():
     with pytest.raises(ValueError):
         CastSplitter(-1.0)
+
+
+def test_numbered_bags_sort_by_their_sequence_whatever_their_dates_say():
+    assert cast_bag_name(LATE, 7, sequence=12) == '235958-plan7-n000012'
+    assert cast_bag_name(LATE, 7, sequence=13, trusted=False) == '235958-plan7-n000013-untrusted'
+    with pytest.raises(ValueError, match='sequence'):
+        cast_bag_name(LATE, 7, sequence=0)
+    names = [('2026-12-14', '060000-plan9-n000004'),  # the clock right again
+             ('2000-01-01', '000130-plan3-n000003-untrusted'),  # booted at 2000
+             ('2027-12-14', '060000-plan2-n000002'),  # a year ahead
+             ('2026-12-13', '120000-plan1'),  # the older naming: before every numbered bag
+             ('2026-12-14', '050000-plan1-n000001')]
+    ordered = [name for _, name in sorted(names, key=lambda n: bag_key(*n))]
+    assert ordered == ['120000-plan1', '050000-plan1-n000001', '060000-plan2-n000002',
+                       '000130-plan3-n000003-untrusted', '060000-plan9-n000004']
+
+
+def test_misdated_bags_under_max_total_size_no_newer_bag_goes_before_an_older_one():
+    # Bags made in turn while the clock said 2000, then a year ahead, then the right time.
+    days = ['2000-01-01', '2000-01-01', '2027-12-14', '2027-12-14', '2026-12-14', '2026-12-14']
+    bags = [(bag_key(day, f'120000-plan{i}-n{i:06d}'), 10) for i, day in enumerate(days, 1)]
+    for bound in range(0, 61, 10):
+        doomed = bags_to_delete(bags, bound if bound else -1, current=bags[-1][0])
+        # Always the oldest made, in the order made: never a newer one while an older is kept.
+        assert doomed == [key for key, _ in bags[:len(doomed)]]
+    assert bags_to_delete(bags, 30, current=bags[-1][0]) == [bags[0][0], bags[1][0],
+                                                             bags[2][0]]

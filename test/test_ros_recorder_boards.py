@@ -173,8 +173,8 @@ def test_one_bag_per_cast_in_day_folders_the_oldest_deleted_recording_paused_bel
     days = cast(1)
     # Closed cast_tail after the cast ended; the bag of plan 1 holds that cast, and only it.
     assert probe.spin_until(lambda: 'messages (cast ended, cast_tail 0.5 s)' in log(), 5.0), log()
-    first = [p for day in days for p in (root / day).glob('*-plan1')]
-    assert len(first) == 1 and re.fullmatch(r'\d{6}-plan1', first[0].name), first
+    first = [p for day in days for p in (root / day).glob('*-plan1-n*')]
+    assert len(first) == 1 and re.fullmatch(r'\d{6}-plan1-n\d{6}', first[0].name), first
     recorded = read_bag(first[0])
     cast_states = [json.loads(m.data) for _, m in recorded['/split/cast_state']]
     assert {s['plan'] for s in cast_states} == {1}
@@ -185,14 +185,14 @@ def test_one_bag_per_cast_in_day_folders_the_oldest_deleted_recording_paused_bel
     filler = root / 'filler'
 
     def fill():
-        if list(root.glob('*/*-plan2')):
+        if list(root.glob('*/*-plan2-n*')):
             filler.write_bytes(b'\0' * int(shutil.disk_usage(root).free - 0.6 * 1024 * 1024))
             return True
     plans.publish(String(data=SHORT_CAST))
     assert probe.spin_until(fill, 10.0)
     assert probe.spin_until(lambda: 'messages (free space under min_free_space)' in log(), 5.0)
     assert 'under min_free_space 1 MB; the winch goes on' in log()
-    second = next(root.glob('*/*-plan2'))
+    second = next(root.glob('*/*-plan2-n*'))
     assert {json.loads(m.data)['plan'] for _, m in read_bag(second)['/split/cast_state']} \
         == {2}
     assert probe.spin_until(lambda: last(states)['plan'] == 2 and
@@ -205,7 +205,7 @@ def test_one_bag_per_cast_in_day_folders_the_oldest_deleted_recording_paused_bel
     assert probe.spin_until(lambda: 'again: recording starts with the next cast' in log(), 5.0)
     days = cast(4)
     assert probe.spin_until(lambda: log().count('messages (cast ended') == 2, 5.0), log()
-    fourth = [p for day in days for p in (root / day).glob('*-plan4')]
+    fourth = [p for day in days for p in (root / day).glob('*-plan4-n*')]
     assert len(fourth) == 1
     assert {json.loads(m.data)['plan'] for _, m in read_bag(fourth[0])['/split/cast_state']} \
         == {4}

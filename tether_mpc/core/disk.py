@@ -17,8 +17,13 @@ The disk rules of the recorder's one bag per cast: names, the size bound, the fr
 
 Pure functions and small state machines, every time and size passed in, so that a test fakes
 the clock and the free space. The recorder (``split`` ``cast``) writes each cast's bag to
-``<root>/<YYYY-MM-DD>/<HHMMSS>-plan<N>`` (the UTC date and time the cast was first heard,
-the planner's plan number; ``-2``, ``-3`` ... when that name is taken):
+``<root>/<YYYY-MM-DD>/<HHMMSS>-plan<N>-n<SEQ>`` (the UTC date and time the cast was first
+heard, the planner's plan number, and the buoy's bag sequence number: one more than any bag
+before it, kept under the root, so never reused); a bag made before the clock was trusted ends
+``-untrusted``: its date and time may be anything. Bags are ordered by their sequence number,
+never by the date in their names (a clock at 2000 or a year ahead names them wrong); bags of the
+older naming, ``<HHMMSS>-plan<N>`` (``-2``, ``-3`` ... when taken), come before every numbered
+one and among themselves by their names:
 
 - :class:`CastSplitter`: which ``cast_state`` starts a new bag. A plan with a new number
   starts one, but for a resumed plan (``source`` ending ``(resumed)``: what is left of a cast a
@@ -47,6 +52,8 @@ from .trajectory import WAITING
 MB = 1024 * 1024  # bytes in one of the parameters' MB
 DAY_PATTERN = re.compile(r'^\d{4}-\d{2}-\d{2}$')
 BAG_PATTERN = re.compile(r'^(\d{6})-plan(\d+)(?:-(\d+))?$')
+NUMBERED_PATTERN = re.compile(r'^(\d{6})-plan(\d+)-n(\d+)(-untrusted)?(?:-(\d+))?$')
+UNTRUSTED = '-untrusted'
 START = 'start'
 CLOSE = 'close'
 STOP = 'stop'
@@ -63,9 +70,9 @@ def day_folder(seconds):
     return utc(seconds).strftime('%Y-%m-%d')
 
 
-def cast_bag_name(seconds, plan, taken=()):
+def cast_bag_name(seconds, plan, taken=(), sequence=None, trusted=True):
     """
-    Return the name of a cast's bag, ``HHMMSS-plan<N>``, one not in ``taken``.
+    Return the name of a cast's bag, ``HHMMSS-plan<N>[-n<SEQ>[-untrusted]]``, not in ``taken``.
 
     Parameters
     ----------
@@ -75,11 +82,19 @@ def cast_bag_name(seconds, plan, taken=()):
         The planner's plan number, >= 0.
     taken : collection of str, optional
         Names already used in the day folder; ``-2``, ``-3`` ... is appended until free.
+    sequence : int, optional
+        The bag's sequence number (what orders the bags); None: the older naming.
+    trusted : bool, optional
+        Whether the clock was trusted (False: the name ends ``-untrusted``).
 
     """
     if isinstance(plan, bool) or not isinstance(plan, int) or plan < 0:
         raise ValueError(f'plan must be a whole number >= 0, got {plan!r:.40}')
     base = f'{utc(seconds).strftime("%H%M%S")}-plan{plan}'
+    if sequence is not None:
+        if isinstance(sequence, bool) or not isinstance(sequence, int) or sequence < 1:
+            raise ValueError(f'sequence must be a whole number >= 1, got {sequence!r:.40}')
+        base += f'-n{sequence:06d}' + ('' if trusted else UNTRUSTED)
     name, count = base, 1
     while name in taken:
         count += 1
@@ -91,13 +106,26 @@ def bag_key(day, name):
     """
     Return the age order of the bag ``<day>/<name>``, or None when it is not a cast's bag.
 
-    Keys sort oldest first: by day, time of day, then the ``-N`` suffix of a name taken twice
-    in the same second. Folders of other names are never the recorder's to delete.
+    Keys sort oldest first: numbered bags by their sequence number alone (whatever their day
+    and time say), after every bag of the older naming, which sort by day, time of day, then
+    the ``-N`` suffix of a name taken twice in the same second. Folders of other names are
+    never the recorder's to delete.
     """
-    found = BAG_PATTERN.match(name)
-    if not DAY_PATTERN.match(day) or found is None:
+    if not DAY_PATTERN.match(day):
         return None
-    return (day, found.group(1), int(found.group(3) or 1), int(found.group(2)))
+    numbered = NUMBERED_PATTERN.match(name)
+    if numbered is not None:
+        return (1, int(numbered.group(3)), int(numbered.group(5) or 1))
+    found = BAG_PATTERN.match(name)
+    if found is None:
+        return None
+    return (0, day, found.group(1), int(found.group(3) or 1), int(found.group(2)))
+
+
+def bag_sequence(name):
+    """Return the sequence number of a bag's name, or None (the older naming, not a bag)."""
+    numbered = NUMBERED_PATTERN.match(name)
+    return int(numbered.group(3)) if numbered else None
 
 
 def bags_to_delete(bags, max_bytes, current=None):

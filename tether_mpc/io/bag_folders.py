@@ -13,11 +13,14 @@
 # limitations under the License.
 
 """
-The folder of one bag per cast on disk: ``<root>/<YYYY-MM-DD>/<HHMMSS>-plan<N>``.
+The folder of one bag per cast on disk: ``<root>/<YYYY-MM-DD>/<HHMMSS>-plan<N>-n<SEQ>``.
 
 Lists the casts' bags under a root with their sizes, and deletes the oldest to keep the total
-within a bound (the rules are :mod:`tether_mpc.core.disk`'s). Only folders named as the
-recorder names them are counted or deleted; anything else under the root is left alone.
+within a bound (the rules are :mod:`tether_mpc.core.disk`'s: by sequence number, not by
+date). Only folders named as the recorder names them are counted or deleted; anything else
+under the root is left alone. The sequence number is kept in ``<root>/bag_sequence`` (written
+atomically) as well as in the names, so that it never goes back, even when every bag was
+deleted.
 """
 
 import os
@@ -25,6 +28,7 @@ from pathlib import Path
 import shutil
 
 from ..core.disk import bag_key
+from ..core.disk import bag_sequence
 from ..core.disk import bags_to_delete
 from ..core.disk import cast_bag_name
 from ..core.disk import day_folder
@@ -42,14 +46,15 @@ def folder_size(path):
     return total
 
 
-def cast_bags(root):
+def cast_bags(root, sizes=True):
     """
-    Return the casts' bags under ``root``, oldest first.
+    Return the casts' bags under ``root``, oldest first (by sequence number, not by date).
 
     Returns
     -------
     list of (key, Path, int)
-        Each bag's age order (:func:`tether_mpc.core.disk.bag_key`), folder and size, bytes.
+        Each bag's age order (:func:`tether_mpc.core.disk.bag_key`), folder and size, bytes
+        (0 with ``sizes`` False).
 
     """
     found = []
@@ -62,15 +67,57 @@ def cast_bags(root):
         for bag in day.iterdir():
             key = bag_key(day.name, bag.name)
             if key is not None and bag.is_dir() and not bag.is_symlink():
-                found.append((key, bag, folder_size(bag)))
+                found.append((key, bag, folder_size(bag) if sizes else 0))
     return sorted(found, key=lambda row: row[0])
 
 
-def new_bag_path(root, seconds, plan):
-    """Return a free bag folder for plan ``plan`` first heard at ``seconds`` (UTC, epoch)."""
+SEQUENCE_FILE = 'bag_sequence'
+
+
+def last_sequence(root):
+    """Return the highest bag sequence number used under ``root`` (its file, its bags), or 0."""
+    root = Path(root)
+    highest = 0
+    try:
+        highest = int((root / SEQUENCE_FILE).read_text(encoding='ascii').strip()[:20])
+    except (OSError, ValueError, UnicodeDecodeError):
+        pass
+    for _, path, _ in cast_bags(root, sizes=False):
+        highest = max(highest, bag_sequence(path.name) or 0)
+    return highest
+
+
+def take_sequence(root):
+    """
+    Return the next bag sequence number under ``root``, kept in its file first.
+
+    Raises
+    ------
+    OSError
+        When the file cannot be written (a full disk): no bag could be written either.
+
+    """
+    root = Path(root)
+    sequence = last_sequence(root) + 1
+    temporary = root / f'.{SEQUENCE_FILE}.{os.getpid()}.tmp'
+    with open(temporary, 'w', encoding='ascii') as stream:
+        stream.write(f'{sequence}\n')
+        stream.flush()
+        os.fsync(stream.fileno())
+    os.replace(temporary, root / SEQUENCE_FILE)
+    return sequence
+
+
+def new_bag_path(root, seconds, plan, sequence=None, trusted=True):
+    """
+    Return a free bag folder for plan ``plan`` first heard at ``seconds`` (UTC, epoch).
+
+    ``sequence`` (:func:`take_sequence`) orders it among the others; ``trusted`` False names
+    it ``-untrusted`` (made before the clock was trusted: its date may be anything).
+    """
     day = Path(root) / day_folder(seconds)
     taken = {p.name for p in day.iterdir()} if day.is_dir() else set()
-    return day / cast_bag_name(seconds, plan, taken)
+    return day / cast_bag_name(seconds, plan, taken, sequence, trusted)
 
 
 def enforce_total_size(root, max_bytes, current=None):

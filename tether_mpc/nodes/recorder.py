@@ -30,15 +30,21 @@ complete flush left it, one error line says why (the bag, the error, what it kee
 recorder exits with status :data:`RECORDING_FAILED` (3). With ``on_failure`` ``stop`` it first
 sends ``winch/stop`` true (the operator-stop latch); with ``continue`` the winch goes on.
 
-With ``split`` ``cast`` there is one bag per cast, ``<output>/<YYYY-MM-DD>/<HHMMSS>-plan<N>``
-(the UTC date and time the cast was first heard; the rules are :mod:`tether_mpc.core.disk`'s):
+Message times run on steady time within a bag, mapped to the ROS clock once, when the bag
+starts: a step of the wall clock mid-cast neither stretches a bag nor puts it out of order.
+
+With ``split`` ``cast`` there is one bag per cast,
+``<output>/<YYYY-MM-DD>/<HHMMSS>-plan<N>-n<SEQ>`` (the UTC date and time the cast was first
+heard, and the buoy's bag sequence number, which orders the bags; ``-untrusted`` at the end when
+the clock was not trusted, ``clock_source``; the rules are :mod:`tether_mpc.core.disk`'s):
 a plan with a new number on ``cast_state`` closes the bag and starts the next (a resumed plan
 stays in its cast's bag); a cast's bag is closed ``cast_tail`` s after the cast is done, and
 nothing is recorded between casts. At start and after each bag closes, the oldest bags under
 ``output`` are deleted until they total at most ``max_total_size`` (never the one being
-written). The free space of ``output``'s disk is read every ``flush_period``: below
-``min_free_space`` the bag is closed, with a warning, and nothing is recorded (the recorder and
-the winch go on) until it is ``free_space_margin`` above again, from the next cast.
+written), the oldest by sequence number, never by the date in the name. The free space of
+``output``'s disk is read every ``flush_period``: below ``min_free_space`` the bag is closed,
+with a warning, and nothing is recorded (the recorder and the winch go on) until it is
+``free_space_margin`` above again, from the next cast.
 """
 
 import datetime
@@ -63,6 +69,8 @@ from .settings_node import StartupError
 from .topics import message_class
 from .topics import STACK_TOPICS
 from ..core.cast_state import parse_cast_state
+from ..core.clock_trust import ClockSettings
+from ..core.clock_trust import TRUSTED
 from ..core.disk import CastSplitter
 from ..core.disk import CLOSE
 from ..core.disk import FreeSpaceGate
@@ -76,6 +84,8 @@ from ..io.bag import BagWriteError
 from ..io.bag import BagWriter
 from ..io.bag_folders import enforce_total_size
 from ..io.bag_folders import new_bag_path
+from ..io.bag_folders import take_sequence
+from ..io.system_clock import clock_synchronised
 
 
 # Topics whose listeners a run waits for before it starts (see the module docstring).
@@ -106,6 +116,7 @@ class RecorderNode(SettingsNode):
         self.bag = None  # None with split cast between casts
         self.types = {}  # topic: type name, of every topic subscribed (for each new bag)
         self.bag_messages = 0  # messages written into the current bag
+        self._stamp_from = self._stamp_origin()
         if self.split:
             output = settings.output or 'bags'
             self._start_split(output, settings)
@@ -135,7 +146,7 @@ class RecorderNode(SettingsNode):
         if self.split:
             self.get_logger().info(
                 f'recording {len(wanted)} topic(s), one bag per cast, into {output}/<YYYY-MM-DD>/'
-                f'<HHMMSS>-plan<N> ({settings.storage})')
+                f'<HHMMSS>-plan<N>-n<SEQ> ({settings.storage})')
         else:
             self.get_logger().info(f'recording {len(wanted)} topic(s) into {output} '
                                    f'({settings.storage})')
@@ -202,7 +213,7 @@ class RecorderNode(SettingsNode):
                 self._cast_state(data)  # a new cast's first cast_state goes into its bag
             if self.bag is not None:
                 try:
-                    self.bag.write(topic, self.get_clock().now().nanoseconds, data)
+                    self.bag.write(topic, self._stamp(), data)
                 except BagWriteError as error:
                     self._fail(error)
                 self.bag_messages += 1
@@ -241,10 +252,22 @@ class RecorderNode(SettingsNode):
             return
         self.open_bag(state['plan'])
 
+    def _stamp_origin(self):
+        """Return (ROS clock ns, steady ns) now: where a bag's message times start."""
+        return self.get_clock().now().nanoseconds, time.monotonic_ns()
+
+    def _stamp(self):
+        """Return a message's time, ns: steady since the bag started, from its ROS time then."""
+        ros, steady = self._stamp_from
+        return ros + (time.monotonic_ns() - steady)
+
     def open_bag(self, plan):
         """Start the bag of plan ``plan`` (its day folder made), every known topic in it."""
-        path = new_bag_path(self.root, time.time(), plan)
+        trusted = self.settings[ClockSettings].clock_source == TRUSTED or clock_synchronised()
+        path = self.root / f'plan{plan}'
         try:
+            path = new_bag_path(self.root, time.time(), plan, take_sequence(self.root),
+                                trusted)
             path.parent.mkdir(parents=True, exist_ok=True)
             bag = BagWriter(path, self.settings[RecorderSettings].storage)
             for topic, type_name in self.types.items():
@@ -252,8 +275,11 @@ class RecorderNode(SettingsNode):
         except Exception as error:  # rosbags raises its own errors; all: "cannot write"
             self._fail(f'cannot create bag {path}: {error}')
         self.bag, self.bag_messages = bag, 0
+        self._stamp_from = self._stamp_origin()
         self.splitter.opened()
-        self.get_logger().info(f'bag {path} started: plan {plan}')
+        self.get_logger().info(f'bag {path} started: plan {plan}'
+                               + ('' if trusted else ' (the clock is not trusted: its date and '
+                                  'time may be wrong; its sequence number orders it)'))
         self.enforce_bound()
 
     def close_bag(self, why):
