@@ -17,6 +17,10 @@
     surface_margin: 0.0
     # Folder of the state files kept across restarts (one per node, written atomically); empty: nothing is kept, every start is a first start
     state_dir: ''
+    # When the wall clock is trusted: trusted, always (simulator, tests, a real-time clock); system, once systemd-timesyncd or chrony says it is synchronised (before that the mission plans from steady time since the last trusted time kept) (one of: trusted, system)
+    clock_source: trusted
+    # A change of the wall clock against steady time larger than this, either way, is a clock step: logged with both times, and the schedule follows it (slots already run are never run again) [s] (range 1 .. 86400)
+    max_clock_jump: 60.0
 
 '/**/depth_sensor':
   ros__parameters:
@@ -255,7 +259,7 @@
     flush_period: 1.0
     # When the bag cannot be written (a full disk) the recorder exits with status 3, the bag kept as its last flush: continue (the winch goes on unrecorded) or stop (it first sends winch/stop true, the operator-stop latch) (one of: continue, stop)
     on_failure: continue
-    # none: one bag, output; cast: one bag per cast, output/<YYYY-MM-DD>/<HHMMSS>-plan<N> (UTC), a new bag when cast_state shows a new plan (a resumed one stays in the bag of its cast), output a root folder (empty: bags) (one of: none, cast)
+    # none: one bag, output; cast: one bag per cast, output/<YYYY-MM-DD>/<HHMMSS>-plan<N>-n<SEQ> (UTC; SEQ orders them), a new bag when cast_state shows a new plan (a resumed one stays in the bag of its cast), output a root folder (empty: bags) (one of: none, cast)
     split: none
     # With split cast: how long the bag of a cast goes on after the cast is done; then nothing is recorded until the next cast [s] (range 0 .. 86400)
     cast_tail: 30.0

@@ -23,6 +23,7 @@ settings of a core block live beside it (``dmc``, ``plant``, ``safety``, ...).
 
 from dataclasses import dataclass
 
+from .clock_trust import ClockSettings
 from .dmc import DmcSettings
 from .gain_estimator import GainSettings
 from .heave import HeaveSettings
@@ -108,7 +109,8 @@ class RecorderSettings(Settings):
         choices=('continue', 'stop'))
     split: str = setting(
         'none', '', 'none: one bag, output; cast: one bag per cast, '
-        'output/<YYYY-MM-DD>/<HHMMSS>-plan<N> (UTC), a new bag when cast_state shows a new '
+        'output/<YYYY-MM-DD>/<HHMMSS>-plan<N>-n<SEQ> (UTC; SEQ orders them), a new bag when '
+        'cast_state shows a new '
         'plan (a resumed one stays in the bag of its cast), output a root folder (empty: bags)',
         choices=('none', 'cast'))
     cast_tail: float = setting(
@@ -222,11 +224,12 @@ NODE_SETTINGS = {
                     WinchLimits, StateSettings),
     'sim_plant': (PlantSettings, SeaSettings, ImuSettings, PlantNodeSettings, DepthSettings,
                   WinchLimits),
-    'recorder': (RecorderSettings,),
+    'recorder': (RecorderSettings, ClockSettings),
     'player': (PlayerSettings,),
     'shore_link': (MqttSettings, ShoreLinkSettings, DepthEnvelope, WinchLimits,
                    TrajectorySettings),
-    'mission': (MissionSettings, DepthEnvelope, WinchLimits, TrajectorySettings, StateSettings),
+    'mission': (MissionSettings, DepthEnvelope, WinchLimits, TrajectorySettings, StateSettings,
+                ClockSettings),
 }
 # The settings several nodes share: a parameter file holds them once, in its /** section.
-SHARED_SETTINGS = (WinchLimits, DepthEnvelope, StateSettings)
+SHARED_SETTINGS = (WinchLimits, DepthEnvelope, StateSettings, ClockSettings)

@@ -30,6 +30,13 @@ every change. With ``data_dir`` set, writes every ``hold_event`` of kind ``hold`
 hold files. Its progress and the mission are kept in ``<state_dir>/mission.json`` (atomically),
 so that after any stop it resumes: the cast that was running is recorded ``interrupted`` and
 never run again, and the mission goes on at its next slot once the winch is ready.
+
+The schedule runs on trusted time (``clock_source``, :mod:`tether_mpc.core.clock_trust`): with
+``system``, the wall clock is believed once the system says it is synchronised, and before that
+the mission plans from steady time since the last trusted time kept in its state file (a lower
+bound after a reboot; with none kept, no cast starts until the clock is synchronised). A step
+of the wall clock larger than ``max_clock_jump`` is logged with both times and kept in the
+progress; a clock that goes back moves the schedule back without running a slot twice.
 """
 
 import json
@@ -50,6 +57,10 @@ from .settings_node import SettingsNode
 from .settings_node import StartupError
 from .trajectory_publisher import plan_digest
 from ..core.cast_state import parse_cast_state
+from ..core.clock_trust import ClockSettings
+from ..core.clock_trust import SYSTEM
+from ..core.clock_trust import TrustedTime
+from ..core.clock_trust import utc_label
 from ..core.holds import parse_hold_event
 from ..core.json_text import json_object
 from ..core.mission import Inputs
@@ -69,11 +80,17 @@ from ..io.missions import load_mission
 from ..io.missions import MAX_MISSION_CHARS
 from ..io.missions import parse_mission_text
 from ..io.state_store import StateFile
+from ..io.system_clock import boot_id
+from ..io.system_clock import clock_synchronised
 
 # Longest command_result text read (real ones: < 1000).
 MAX_TEXT = 4096
 # How often the graph is asked whether the planner listens on cast_plan, s.
 GRAPH_PERIOD = 0.5
+# How often the system is asked whether its clock is synchronised (clock_source system), s.
+SYNC_PERIOD = 5.0
+# How often the trusted time is kept in the state file, s (steady time).
+ANCHOR_PERIOD = 600.0
 
 
 class MissionNode(SettingsNode):
@@ -93,6 +110,10 @@ class MissionNode(SettingsNode):
         self.safety = None
         self.answers = []
         self._listening = (False, -math.inf)  # (planner listens on cast_plan, when asked)
+        self.boot = boot_id()
+        self.clock = None  # the trusted time, made in _start from what was kept
+        self._synced = (False, -math.inf)  # (the system said synchronised, when asked)
+        self._anchor_kept = -math.inf
         self._start(settings.mission_file)
         self.plan_pub = self.create_publisher(String, 'cast_plan', COMMAND_QOS)
         self.depth_pub = self.create_publisher(Float64, 'depth_command', COMMAND_QOS)
@@ -113,11 +134,20 @@ class MissionNode(SettingsNode):
         if problem:
             self.get_logger().warning(f'{problem}: starting without the kept mission')
         kept = kept or {}
+        clock = self.settings[ClockSettings]
+        self.clock = TrustedTime(clock.clock_source, clock.max_clock_jump, kept.get('clock'),
+                                 self.boot)
+        now = self.utc()
+        self.get_logger().info(
+            f'clock_source {clock.clock_source}: '
+            + (f'{utc_label(now)} from {self.clock.basis}' if now is not None else
+               'no trusted time yet: no cast starts until the clock is synchronised'))
+        jump = clock.max_clock_jump
         resumed = None
         if kept.get('mission') is not None:
             try:
                 mission = parse_mission(kept['mission'], self.settings)
-                resumed = MissionRunner(mission, time.time(), kept.get('progress'))
+                resumed = MissionRunner(mission, now, kept.get('progress'), jump)
             except MissionError as error:
                 self.get_logger().warning(f'the kept mission cannot be resumed ({error}): '
                                           'dropped')
@@ -134,7 +164,7 @@ class MissionNode(SettingsNode):
                         f'mission_file {mission_file} has changed since the kept mission '
                         f'{resumed.mission.name} started: running the mission of the file')
                 self.kept = {'origin': f'file {mission_file}', 'file_digest': from_file.digest}
-                resumed = MissionRunner(from_file, time.time())
+                resumed = MissionRunner(from_file, now, max_jump=jump)
                 if resumed.nothing_to_run() is not None:
                     # Not a refused start: under systemd that would never be retried, and
                     # the winch runs on without a mission anyway.
@@ -218,7 +248,11 @@ class MissionNode(SettingsNode):
         except MissionError as error:
             self._refuse('mission', f'mission refused: {str(error)[:300]}', fields)
             return
-        now = time.time()
+        now = self.utc()
+        if now is None:
+            self._refuse('mission', 'mission refused: no trusted time yet (clock_source system: '
+                         'the clock is not synchronised and no trusted time was kept)', fields)
+            return
         runner = self.runner
         if runner is not None and not runner.finished and runner.mission.digest == \
                 mission.digest:
@@ -230,7 +264,7 @@ class MissionNode(SettingsNode):
                          f'{runner.mission.name} runs (slot {runner.state["running"]["slot"]}); '
                          'send it between casts, or mission_stop first', fields)
             return
-        fresh = MissionRunner(mission, now)
+        fresh = MissionRunner(mission, now, max_jump=self.settings[ClockSettings].max_clock_jump)
         if fresh.nothing_to_run() is not None:
             self._refuse('mission', f'mission refused: {fresh.nothing_to_run()}', fields)
             return
@@ -246,7 +280,7 @@ class MissionNode(SettingsNode):
                             **fields)
 
     def _next(self, runner):
-        described = runner.describe(time.time())
+        described = runner.describe(self.utc_or_wall())
         return {'next_slot': described['next_slot'], 'next_time': described['next_time'],
                 'slots': described['slots']}
 
@@ -275,17 +309,43 @@ class MissionNode(SettingsNode):
             self._listening = (listening, now)
         return listening
 
+    # Trusted time.
+    def utc(self):
+        """Return the UTC time to act on (s), or None; log and keep each clock event."""
+        steady = now_seconds(self)
+        synced, asked = self._synced
+        if self.clock.source == SYSTEM and not synced and steady - asked >= SYNC_PERIOD:
+            synced = clock_synchronised()
+            self._synced = (synced, steady)
+        for event in self.clock.update(time.time(), steady, synced):
+            log = self.get_logger().warning if event['log'] == 'warning' else \
+                self.get_logger().info
+            log(event['text'])
+            if self.runner is not None:
+                self.runner.note_clock(event)
+        return self.clock.now
+
+    def utc_or_wall(self):
+        """Return the trusted time, or the wall clock when there is none (for the labels)."""
+        return self.clock.now if self.clock.now is not None else time.time()
+
     def tick(self):
         runner = self.runner
         if runner is None:
             return
         steady = now_seconds(self)
+        now = self.utc()
+        if now is None:
+            return  # no time to act on: said at start, and in mission_state
         inputs = Inputs(steady=steady, cast_state=self.cast_state, cast_states=self.cast_states,
                         safety=self.safety, answers=self.answers,
-                        planner_listening=runner.finished or self._planner_listening(steady))
+                        planner_listening=runner.finished or self._planner_listening(steady),
+                        trusted=self.clock.trusted, boot=self.boot)
         self.cast_states, self.answers = [], []
-        for action in runner.step(time.time(), inputs):
+        for action in runner.step(now, inputs):
             self._act(action)
+        if steady - self._anchor_kept >= ANCHOR_PERIOD and self.clock.trusted:
+            runner.changed = True  # the trusted time kept now and then, for the next boot
         if runner.changed:
             self._keep()
 
@@ -306,8 +366,13 @@ class MissionNode(SettingsNode):
         """Write the progress (and the mission) to the state file, and publish mission_state."""
         runner = self.runner
         if runner is not None:
+            steady = now_seconds(self)
+            anchor = self.clock.anchor(steady)
             error = self.store.write({'mission': runner.mission.data,
-                                      'progress': runner.progress(), **self.kept})
+                                      'progress': runner.progress(), **self.kept,
+                                      **({'clock': anchor} if anchor else {})})
+            if anchor:
+                self._anchor_kept = steady
             if error:
                 self.warnings.warn('state', f'mission progress not kept: {error} (a restart '
                                    'now would not know it)')
@@ -318,7 +383,10 @@ class MissionNode(SettingsNode):
         if self.runner is None:
             state = {'name': '', 'state': 'idle', 'utc': None}
         else:
-            state = self.runner.describe(time.time())
+            state = self.runner.describe(self.utc_or_wall())
+        state['clock_source'] = self.clock.source
+        state['clock_trusted'] = self.clock.trusted
+        state['clock_basis'] = self.clock.basis
         state['time'] = now_seconds(self)
         self.state_pub.publish(String(data=json.dumps(state)))
 
