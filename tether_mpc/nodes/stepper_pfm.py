@@ -65,6 +65,7 @@ from .settings_node import SettingsNode
 from ..core.board_check import parse_state
 from ..core.board_check import RateCrossCheck
 from ..core.cast_state import parse_cast_state
+from ..core.episodes import Episodes
 from ..core.node_settings import NODE_SETTINGS
 from ..core.node_settings import SerialSettings
 from ..core.node_settings import StateSettings
@@ -96,6 +97,8 @@ GRAPH_PERIOD = 0.5     # s: how often the graph is asked who publishes what the 
 OBEYED = ('depth', 'winch/cmd_vel')
 # The envelope's edges: holds one way that end by themselves.
 EDGES = (SURFACE, BOTTOM, CABLE, CABLE_IN)
+EDGE_QUIET = 10.0  # s without a hold at an edge: that run of holds has ended
+EDGE_SUMMARY = 3600.0  # s between the lines of a run of holds at an edge that goes on
 
 
 class StepperPfmNode(SettingsNode):
@@ -108,6 +111,9 @@ class StepperPfmNode(SettingsNode):
         super().__init__(**node_options)
         stepper, limits = self.settings[StepperSettings], self.settings[WinchLimits]
         self.driver = WinchDriver.from_settings(self.settings, now_seconds(self))
+        # A hold at an edge repeats about 10 times a second while idle there: said when it
+        # starts, hourly while it lasts, and when it ends, with a count.
+        self.edge_log = Episodes(quiet=EDGE_QUIET, summary=EDGE_SUMMARY)
         self.cable_per_pulse = self.driver.cable_per_pulse
         if abs(self.cable_per_pulse / limits.depth_per_pulse - 1.0) > 0.05:
             self.get_logger().warning(
@@ -267,9 +273,11 @@ class StepperPfmNode(SettingsNode):
             return
         if hold in EDGES or (hold is None and self.hold in EDGES):
             # A controller holding at an edge (the surface, at sea) comes and goes every
-            # second: said at most every 2 s, and winch/safety has every change.
+            # second: said when it starts and ends, and winch/safety has every change.
             if hold is not None:
-                self.warnings.warn('edge', f'safety: motor held: {hold}')
+                for line in self.edge_log.seen(hold, f'safety: motor held: {hold}',
+                                               now_seconds(self)):
+                    self.get_logger().warning(line)
         elif hold is None and self.hold is not None:
             self.get_logger().info(f'safety: motor free again (was: {self.hold})')
         elif hold != self.hold:
@@ -343,6 +351,8 @@ class StepperPfmNode(SettingsNode):
 
     def watch(self):
         now = now_seconds(self)
+        for line in self.edge_log.tick(now):
+            self.get_logger().info(line)
         if self.link is not None:
             self._serve_board()
         if now - self.last_graph_check >= GRAPH_PERIOD:
