@@ -12,6 +12,7 @@ Start one buoy's stack (simulated plant, the emulated boards, or the boards), un
                         [--out DIR] [--emulate | --no-sim-plant] [--one-process]
                         [--mission FILE] [--state-dir DIR] [--data-dir DIR]
                         [--no-recorder] [--no-mission] [--log-stdout]
+                        [--log-max-mb MB] [--log-keep N]
 
 Then, from another shell: scripts/send.sh [--namespace NS] --depth 2.0 (or --cast FILE).
 Logs go to DIR/logs (default DIR: out/buoys/<namespace>; a previous run's, if any, are moved to
@@ -25,14 +26,20 @@ recorder.min_free_space bound them). The state kept across restarts goes to --st
   mission node waits for a mission on its topic (scripts/send.sh --mission FILE).
 --no-recorder, --no-mission: leave that process out (a service unit runs it on its own).
 --log-stdout: every process's output to this script's output (the journal, under systemd).
+--log-max-mb MB, --log-keep N: each log in DIR/logs is rotated once it passes MB (default 10),
+  to NAME.log.1 .. NAME.log.N (default 4), checked every 30 s: at most (N + 1) x MB per log.
 Ctrl-C (or SIGTERM) stops the motor first. If a node exits, the rest are stopped (motor first)
 and the script exits 1 naming it; if only the recorder or the mission node exits, the winch
-goes on without it (recorder.on_failure says whether the recorder stops the winch first).
+goes on without it (recorder.on_failure says whether the recorder stops the winch first). A
+recorder that exits 3 (a bag it could not write: a full disk) is started again 30 s later (then
+60 s, ... at most 10 min apart while it keeps failing); it records again once the free space is
+above recorder.min_free_space plus free_space_margin.
 EOF_USAGE
     exit 2
 }
 
 STACK_MISSION=1 STACK_MISSION_FILE="" STACK_STATE_DIR="" STACK_DATA_DIR="" no_sim_plant=0
+log_max_mb=10 log_keep=4
 while [ $# -gt 0 ]; do
     stack_common_option "$@"
     if [ "$STACK_SHIFT" -gt 0 ]; then shift "$STACK_SHIFT"; continue; fi
@@ -46,10 +53,16 @@ while [ $# -gt 0 ]; do
         --no-recorder) STACK_RECORD=0; shift ;;
         --no-mission) STACK_MISSION=0; shift ;;
         --log-stdout) STACK_LOG_STDOUT=1; shift ;;
+        --log-max-mb) log_max_mb="${2:?--log-max-mb needs a size in MB}"; shift 2 ;;
+        --log-keep) log_keep="${2:?--log-keep needs a count}"; shift 2 ;;
         -h|--help) usage ;;
         *) echo "start_buoy.sh: unknown argument $1" >&2; usage ;;
     esac
 done
+if ! [[ "$log_max_mb" =~ ^[0-9]+(\.[0-9]+)?$ ]] || ! [[ "$log_keep" =~ ^[1-9][0-9]?$ ]]; then
+    echo "start_buoy.sh: --log-max-mb needs a size in MB, --log-keep a count 1 .. 99" >&2; exit 2
+fi
+log_max_bytes="$(awk -v mb="$log_max_mb" 'BEGIN { printf "%d", mb * 1048576 }')"
 if [ "$STACK_MISSION" = 0 ] && [ -n "$STACK_MISSION_FILE" ]; then
     echo "start_buoy.sh: --mission and --no-mission together" >&2; exit 2
 fi
@@ -102,12 +115,33 @@ echo "  scripts/send.sh$ns_flag --cast config/casts/shallow.yaml --wait"
 echo "State kept in $STACK_STATE_DIR; bags in $STACK_BAG; hold files in $STACK_DATA_DIR."
 echo "Ctrl-C here stops the motor, then every node."
 where() { [ "${STACK_LOG_STDOUT:-0}" = 1 ] && echo "above" || echo "$STACK_OUT/logs/$1.log"; }
+checks=0 recorder_due="" recorder_wait=30
 while true; do
-    while stack_running; do sleep 0.5; done
+    while stack_running; do
+        sleep 0.5
+        checks=$(( checks + 1 ))
+        if [ $(( checks % 60 )) = 0 ] && [ "${STACK_LOG_STDOUT:-0}" != 1 ]; then
+            stack_rotate_logs "$log_max_bytes" "$log_keep"
+        fi
+        if [ -n "$recorder_due" ] && [ "$SECONDS" -ge "$recorder_due" ]; then
+            recorder_due=""
+            STACK_APPEND_LOG=1 stack_start recorder "${STACK_ROS_ARGS[@]}"
+            echo "start_buoy: recorder started again (it records once the free space is above" \
+                "recorder.min_free_space plus free_space_margin, and says so)" >&2
+        fi
+    done
     case "$STACK_DEAD" in
         recorder)
-            echo "start_buoy: recorder $STACK_DEATH: the winch goes on WITHOUT a recording (see" \
-                "$(where recorder))" >&2
+            if [ "$STACK_DEATH" = "exited with status 3" ]; then
+                echo "start_buoy: recorder $STACK_DEATH: a bag could not be written (a full" \
+                    "disk?); the winch goes on unrecorded; the recorder starts again in" \
+                    "$recorder_wait s (see $(where recorder))" >&2
+                recorder_due=$(( SECONDS + recorder_wait ))
+                recorder_wait=$(( recorder_wait * 2 > 600 ? 600 : recorder_wait * 2 ))
+            else
+                echo "start_buoy: recorder $STACK_DEATH: the winch goes on WITHOUT a recording" \
+                    "(see $(where recorder))" >&2
+            fi
             continue ;;
         mission)
             echo "start_buoy: mission $STACK_DEATH: the winch goes on, no further casts are" \

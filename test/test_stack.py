@@ -134,3 +134,24 @@ def test_a_restart_keeps_the_previous_runs_logs_and_those_of_the_ten_latest_runs
     kept = sorted(tmp_path.glob('logs-2*'))
     assert len(kept) == 10 and not older[1].exists() and new[0] in kept
     assert (kept[-1] / 'recorder.log').read_text() == 'second\n'
+
+
+def test_logs_are_rotated_by_size_while_their_process_goes_on_writing(tmp_path):
+    logs = tmp_path / 'logs'
+    logs.mkdir()
+    script = (f'source {ROOT / "scripts" / "lib" / "stack.sh"}; STACK_OUT={tmp_path}; '
+              # A writer with O_APPEND, as stack_spawn starts a node: 40 lines of 100 bytes,
+              # the logs rotated past 900 bytes, keeping 2 old ones, after every 5 lines.
+              'exec 3>>"$STACK_OUT/logs/node.log"; '
+              'for i in $(seq 1 40); do printf "%099d\\n" "$i" >&3; '
+              '  if [ $(( i % 5 )) = 0 ]; then stack_rotate_logs 900 2; fi; done; '
+              'echo written >&3; ls "$STACK_OUT/logs"')
+    result = subprocess.run(['bash', '-c', script], capture_output=True, text=True,
+                            timeout=30)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ['node.log', 'node.log.1', 'node.log.2']
+    assert (logs / 'node.log').read_text() == 'written\n'  # the writer went on at its start
+    for old in ('node.log.1', 'node.log.2'):
+        assert (logs / old).stat().st_size <= 900 + 5 * 100
+    assert int((logs / 'node.log.1').read_text().split()[-1]) == 40  # the newest lines
+    assert int((logs / 'node.log.2').read_text().split()[-1]) == 30

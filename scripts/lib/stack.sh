@@ -95,16 +95,38 @@ stack_prepare() {
 
 # stack_spawn NAME COMMAND...: start COMMAND in a session (and process group) of its own, its
 # output in STACK_OUT/logs/NAME.log; a Ctrl-C at the terminal reaches only the script, which
-# stops the nodes in a safe order.
+# stops the nodes in a safe order. With STACK_APPEND_LOG=1 (a node started again) the log is
+# added to, not emptied first.
 stack_spawn() {
     local name="$1"; shift
     if [ "${STACK_LOG_STDOUT:-0}" = 1 ]; then
         setsid "$@" 2>&1 &
     else
-        : >"$STACK_OUT/logs/$name.log"  # there before anyone follows it
+        # There before anyone follows it; O_APPEND, so that stack_rotate_logs can empty it.
+        [ "${STACK_APPEND_LOG:-0}" = 1 ] || : >"$STACK_OUT/logs/$name.log"
         setsid "$@" >>"$STACK_OUT/logs/$name.log" 2>&1 &
     fi
     STACK_PIDS[$name]=$!
+}
+
+# stack_rotate_logs MAX_BYTES KEEP: each STACK_OUT/logs/*.log larger than MAX_BYTES is copied to
+# NAME.log.1 (older copies moved on to .2 .. .KEEP, the oldest dropped) and emptied in place:
+# its process writes with O_APPEND, so it goes on at the start of the file. Each log then takes
+# at most (KEEP + 1) x MAX_BYTES (plus what is written between two calls).
+stack_rotate_logs() {
+    local max="$1" keep="$2" log size k
+    for log in "$STACK_OUT"/logs/*.log; do
+        [ -f "$log" ] || continue
+        size="$(stat -c %s "$log" 2>/dev/null)" || continue
+        if [ "$size" -le "$max" ]; then
+            continue
+        fi
+        for (( k = keep - 1; k >= 1; k-- )); do
+            if [ -f "$log.$k" ]; then mv -f "$log.$k" "$log.$(( k + 1 ))"; fi
+        done
+        if cp -f "$log" "$log.1"; then : >"$log"; fi
+    done
+    return 0
 }
 
 # stack_keep_logs KEEP: if STACK_OUT/logs holds a non-empty log (a run before this one, maybe the
