@@ -27,5 +27,7 @@ esac
 ensure_venv test.txt
 # The shore tests start a real Mosquitto broker (docs/ashore.md): root installs it once.
 ensure_mosquitto 'the shore tests' || exit 1
+# The clock tests move a node's wall clock with libfaketime (docs/unattended.md).
+ensure_faketime 'the clock tests' || exit 1
 cd "$TETHER_ROOT"
 exec "$TETHER_VENV/bin/python" -m pytest test "${selection[@]}" "$@"

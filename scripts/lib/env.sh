@@ -3,7 +3,8 @@
 # repository root), ROS_AUTOMATIC_DISCOVERY_RANGE (default LOCALHOST) and ROS_DOMAIN_ID
 # (default one of 100..199 picked from the script's pid), both exported. Sets TETHER_ROOT (the
 # repository) and TETHER_VENV; tether_select_executables sets TETHER_MODE, TETHER_LIB and
-# TETHER_PY, tether_argv sets TETHER_ARGV; ensure_mosquitto installs the broker. Functions
+# TETHER_PY, tether_argv sets TETHER_ARGV; ensure_mosquitto installs the broker,
+# ensure_faketime libfaketime (the clock tests). Functions
 # return non-zero on failure; none exits.
 # shellcheck shell=bash
 
@@ -79,6 +80,23 @@ ensure_mosquitto() {
     fi
     echo "Installing mosquitto ($1 needs it) ..." >&2
     apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mosquitto \
+        >/dev/null
+}
+
+# ensure_faketime WHY: make sure libfaketime (the Debian package faketime) is installed: as
+# root, install it; otherwise say what to run once, naming WHY it is needed, and return 1.
+ensure_faketime() {
+    if command -v faketime >/dev/null 2>&1 &&
+        compgen -G '/usr/lib/*/faketime/libfaketime.so.1' >/dev/null; then
+        return 0
+    fi
+    if [ "$(id -u)" != 0 ]; then
+        echo "error: $1 needs faketime; run once as root:" \
+            "apt-get update && apt-get install -y faketime" >&2
+        return 1
+    fi
+    echo "Installing faketime ($1 needs it) ..." >&2
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq faketime \
         >/dev/null
 }
 
