@@ -201,3 +201,20 @@ def test_what_is_not_a_day_of_holds_is_refused(tmp_path):
         read_holds(tmp_path / 'holds.nc')
     (tmp_path / 'holds.csv').write_text('just,some\ntext\n')
     assert read_holds(tmp_path) == []
+
+
+def test_a_netcdf_that_cannot_be_written_loses_no_row_and_says_so(tmp_path, monkeypatch):
+    from tether_mpc.io.daily import NetcdfNotUpdated
+    real = daily.write_netcdf
+
+    def full(*args, **kwargs):
+        raise OSError(28, 'No space left on device')
+    monkeypatch.setattr(daily, 'write_netcdf', full)
+    with pytest.raises(NetcdfNotUpdated) as caught:
+        append_hold(tmp_path, hold(0))
+    assert caught.value.errno == 28 and caught.value.csv.name == 'holds.csv'
+    assert len(read_csv(caught.value.csv)[0]) == 1  # the row is kept
+    # Space again: the next hold rewrites the NetCDF whole, the first hold with it.
+    monkeypatch.setattr(daily, 'write_netcdf', real)
+    path = append_hold(tmp_path, hold(1))
+    assert len(read_holds(path.with_name('holds.nc'))) == 2

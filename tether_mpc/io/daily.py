@@ -122,6 +122,20 @@ def _write_all(descriptor, data):
         data = data[os.write(descriptor, data):]
 
 
+class NetcdfNotUpdated(OSError):
+    """
+    The hold's CSV row was written but the day's NetCDF could not be rewritten.
+
+    Nothing is lost: the row is in ``csv`` (the attribute), and the NetCDF is rewritten whole,
+    this row with it, at the day's next hold. ``error`` is the NetCDF's ``OSError``.
+    """
+
+    def __init__(self, csv, error):
+        super().__init__(error.errno, error.strerror or str(error))
+        self.csv = csv
+        self.error = error
+
+
 def append_hold(data_dir, event, station=None):
     """
     Keep one hold: a row of the day's ``holds.csv``, and the day's ``holds.nc`` rewritten.
@@ -149,8 +163,11 @@ def append_hold(data_dir, event, station=None):
     ValueError
         If ``event`` is not a well-formed "hold" event, or ``station`` not text (nothing is
         written).
+    NetcdfNotUpdated
+        If the row was written to the CSV but the NetCDF could not be rewritten (an OSError:
+        the row is kept, and goes into the NetCDF with the next hold of the day).
     OSError
-        If the files cannot be written (a row written before the NetCDF failed stays).
+        If the CSV row cannot be written (the hold is not kept).
 
     """
     if not isinstance(event, dict):
@@ -182,8 +199,12 @@ def append_hold(data_dir, event, station=None):
         os.close(descriptor)
     if created:
         _fsync_folder(folder)
-    rows, _ = read_csv(path)
-    write_netcdf(folder / NETCDF_NAME, rows, station=station or Path(data_dir).resolve().name)
+    try:
+        rows, _ = read_csv(path)
+        write_netcdf(folder / NETCDF_NAME, rows,
+                     station=station or Path(data_dir).resolve().name)
+    except OSError as error:
+        raise NetcdfNotUpdated(path, error) from None
     return path
 
 

@@ -76,6 +76,7 @@ from ..core.node_settings import NODE_SETTINGS
 from ..core.node_settings import StateSettings
 from ..core.safety import parse_safety
 from ..io.daily import append_hold
+from ..io.daily import NetcdfNotUpdated
 from ..io.missions import load_mission
 from ..io.missions import MAX_MISSION_CHARS
 from ..io.missions import parse_mission_text
@@ -229,6 +230,13 @@ class MissionNode(SettingsNode):
         try:
             path = append_hold(
                 data_dir, event, station=self.get_namespace().strip('/').split('/')[-1] or 'buoy')
+        except NetcdfNotUpdated as error:
+            # The row is kept: only the NetCDF lags, until the day's next hold rewrites it.
+            self.warnings.warn('daily', f'hold of plan {event.get("plan")} segment '
+                               f'{event.get("segment")} written to {error.csv}, but the '
+                               f'NetCDF beside it NOT updated ({error.error}): it is rewritten '
+                               'whole, this hold with it, at the next hold')
+            return
         except (OSError, ValueError) as error:
             # The winch goes on: the data is lost, and said so.
             self.warnings.warn('daily', f'hold of plan {event.get("plan")} segment '
