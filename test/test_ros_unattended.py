@@ -184,5 +184,5 @@ def test_a_mission_survives_every_process_killed_mid_cast(stacks, tmp_path):
     assert cast_plans[0][1] in plans and cast_plans[2][1] in plans, (heard, cast_plans)
     # The recorder: a bag per cast in the day's folder; the killed one kept to its last flush.
     cast_bags = sorted(p.name for p in (bags / day).iterdir())
-    assert all(any(name.endswith(f'plan{plan}') for name in cast_bags)
+    assert all(any(f'-plan{plan}-n' in name for name in cast_bags)
                for _, plan in cast_plans), (cast_bags, cast_plans)
