@@ -214,3 +214,13 @@ def test_hostile_hold_event_text_is_refused(text, reason):
         parse_hold_event(text)
     with pytest.raises(ValueError, match='must be text'):
         parse_hold_event(b'{}')
+
+
+def test_a_hold_is_redated_by_the_trusted_time():
+    from tether_mpc.core.holds import redated
+    event = {'event': 'hold', 'start': 946684800.0, 'end': 946684830.0, 'settled': None,
+             'plan': 3}
+    moved = redated(event, 1797228000.0 - 946684800.0)  # dated 2000 by a wrong wall clock
+    assert (moved['start'], moved['end'], moved['settled']) == (1797228000.0, 1797228030.0,
+                                                                None)
+    assert moved['plan'] == 3 and event['start'] == 946684800.0  # the event itself kept

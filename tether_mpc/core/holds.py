@@ -311,6 +311,22 @@ def hold_event(record, now, wall_offset):
     return check_hold_event(event)
 
 
+def redated(event, shift):
+    """
+    Return a hold event with its UTC times moved by ``shift`` s (the trusted time's, see below).
+
+    The planner turns steady time into UTC by the wall clock when it publishes; a reader whose
+    trusted time differs from the wall clock by ``shift`` (trusted minus wall, now) dates the
+    hold by the trusted time instead: a hold made before the clock was trusted lands in the
+    day it really happened, not the one a wrong clock said.
+    """
+    moved = dict(event)
+    for key in ('start', 'end', 'settled'):
+        if moved.get(key) is not None:
+            moved[key] = float(moved[key]) + shift
+    return moved
+
+
 def hold_event_text(record, now, wall_offset):
     """Return the JSON text of :func:`hold_event`."""
     return json.dumps(hold_event(record, now, wall_offset), allow_nan=False)
