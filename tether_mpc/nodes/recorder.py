@@ -70,7 +70,8 @@ from .topics import message_class
 from .topics import STACK_TOPICS
 from ..core.cast_state import parse_cast_state
 from ..core.clock_trust import ClockSettings
-from ..core.clock_trust import TRUSTED
+from ..core.clock_trust import SYSTEM
+from ..core.clock_trust import TrustedTime
 from ..core.disk import CastSplitter
 from ..core.disk import CLOSE
 from ..core.disk import FreeSpaceGate
@@ -85,6 +86,7 @@ from ..io.bag import BagWriter
 from ..io.bag_folders import enforce_total_size
 from ..io.bag_folders import new_bag_path
 from ..io.bag_folders import take_sequence
+from ..io.system_clock import boot_id
 from ..io.system_clock import clock_synchronised
 
 
@@ -117,6 +119,9 @@ class RecorderNode(SettingsNode):
         self.types = {}  # topic: type name, of every topic subscribed (for each new bag)
         self.bag_messages = 0  # messages written into the current bag
         self._stamp_from = self._stamp_origin()
+        clock = self.settings[ClockSettings]
+        self.clock = TrustedTime(clock.clock_source, clock.max_clock_jump, boot=boot_id())
+        self.check_clock()
         if self.split:
             output = settings.output or 'bags'
             self._start_split(output, settings)
@@ -220,7 +225,16 @@ class RecorderNode(SettingsNode):
             self.counts[topic] += 1
         return write
 
+    def check_clock(self):
+        """Follow the trusted time (bag names); log each step of the wall clock, both times."""
+        synced = self.clock.source == SYSTEM and clock_synchronised()
+        for event in self.clock.update(time.time(), now_seconds(self), synced):
+            if event['event'] == 'clock_step':
+                self.get_logger().warning(event['text'] + ' (bags are ordered by their '
+                                          'sequence numbers, not by their dates)')
+
     def flush(self):
+        self.check_clock()
         if self.pending:
             self.subscribe_known()
         if self.split:
@@ -263,11 +277,12 @@ class RecorderNode(SettingsNode):
 
     def open_bag(self, plan):
         """Start the bag of plan ``plan`` (its day folder made), every known topic in it."""
-        trusted = self.settings[ClockSettings].clock_source == TRUSTED or clock_synchronised()
+        self.check_clock()
+        trusted = self.clock.trusted
+        utc = self.clock.now if trusted else time.time()  # the day folder: trusted time
         path = self.root / f'plan{plan}'
         try:
-            path = new_bag_path(self.root, time.time(), plan, take_sequence(self.root),
-                                trusted)
+            path = new_bag_path(self.root, utc, plan, take_sequence(self.root), trusted)
             path.parent.mkdir(parents=True, exist_ok=True)
             bag = BagWriter(path, self.settings[RecorderSettings].storage)
             for topic, type_name in self.types.items():
