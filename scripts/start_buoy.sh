@@ -17,9 +17,10 @@ Start one buoy's stack (simulated plant, the emulated boards, or the boards), un
 Then, from another shell: scripts/send.sh [--namespace NS] --depth 2.0 (or --cast FILE).
 Logs go to DIR/logs (default DIR: out/buoys/<namespace>; a previous run's, if any, are moved to
 DIR/logs-<UTC yyyymmdd-HHMMSS> first, the newest 10 kept); one bag per cast to
-DIR/bags/<YYYY-MM-DD>/<HHMMSS>-plan<N>-n<SEQ> (the recorder's split cast; recorder.max_total_size and
-recorder.min_free_space bound them). The state kept across restarts goes to --state-dir
-(default DIR/state), the daily hold files to --data-dir (default DIR/data).
+DIR/bags/<YYYY-MM-DD>/<HHMMSS>-plan<N>-n<SEQ> (the recorder's split cast;
+recorder.max_total_size and recorder.min_free_space bound them). The state kept across
+restarts goes to --state-dir (default DIR/state), the daily hold files to --data-dir (default
+DIR/data).
 --one-process: the five nodes in one process (the buoy executable, for small computers).
 --no-sim-plant: no simulated plant, the boards on the ports the parameters set (hardware).
 --mission FILE: the mission node runs FILE from the start (checked first); without it the
