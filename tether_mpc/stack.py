@@ -68,9 +68,10 @@ class Stack:
     """
 
     def __init__(self, folder, namespace, nodes=NODES, cast=None, params=(), sets=(),
-                 start_delay=1.0, extra_args=(), one_process=False):
+                 start_delay=1.0, extra_args=(), one_process=False, env=None):
         self.folder = Path(folder)
         self.namespace = namespace
+        self.env = dict(env or {})  # added to every process's environment (libfaketime)
         prepare(str(self.folder), cast, params, sets, start_delay)
         self.processes = {}
         inside = [name for name in nodes if name in NODES] if one_process else []
@@ -89,7 +90,8 @@ class Stack:
                    str(self.folder / 'params.yaml'), '-r', f'__ns:={self.namespace}',
                    *extra_args]
         self.processes[name] = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
-                                                start_new_session=True, env=ros_env())
+                                                start_new_session=True,
+                                                env={**ros_env(), **self.env})
         log.close()
 
     def log(self, name):

@@ -331,9 +331,10 @@ class MissionNode(SettingsNode):
             synced = clock_synchronised()
             self._synced = (synced, steady)
         for event in self.clock.update(time.time(), steady, synced):
-            log = self.get_logger().warning if event['log'] == 'warning' else \
-                self.get_logger().info
-            log(event['text'])
+            if event['log'] == 'warning':  # rclpy: one severity per call site
+                self.get_logger().warning(event['text'])
+            else:
+                self.get_logger().info(event['text'])
             if self.runner is not None:
                 self.runner.note_clock(event)
         return self.clock.now
