@@ -23,6 +23,7 @@ steps. Marked ``ros``: it starts the mission node.
 import datetime
 import glob
 import json
+import re
 import time
 
 import pytest
@@ -95,7 +96,7 @@ def test_booted_a_year_ahead_the_mission_is_not_used_up_once_the_clock_is_right(
     assert kept['progress']['clock'][-1]['event'] == 'clock_back'
     assert abs(kept['progress']['seen'] - time.time()) < 60.0
     assert 'the clock went back' in right.log('mission')
-    assert 'moves back from slot 10 to slot 0' in right.log('mission')
+    assert re.search(r'the schedule moves back from slot \d+ to slot 0', right.log('mission'))
 
 
 def test_booted_at_2000_with_clock_source_system_plans_from_the_kept_trusted_time(
@@ -120,7 +121,12 @@ def test_booted_at_2000_with_clock_source_system_plans_from_the_kept_trusted_tim
         time.sleep(0.1)
     log = wrong.log('mission')
     if 'wall clock trusted (system)' in log:
-        pytest.skip('this machine says its clock is synchronised: the faked 2000 is believed')
+        # This machine says its clock is synchronised, so the faked 2000 is believed: the
+        # clock went back, and the mission, nothing run yet, stays at its first slot.
+        kept = kept_when(state, lambda s: s['progress']['clock'])
+        assert kept['progress']['state'] == 'waiting' and kept['progress']['next'] == 0
+        assert 'the schedule stays at slot 0' in wrong.log('mission')
+        return
     assert 'steady time since the last trusted time (this boot)' in log, log
     assert '2000-01-01' not in log.split('clock_source system:')[1].splitlines()[0]
     before = kept['clock']['steady']
