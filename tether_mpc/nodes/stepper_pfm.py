@@ -97,7 +97,7 @@ GRAPH_PERIOD = 0.5     # s: how often the graph is asked who publishes what the 
 OBEYED = ('depth', 'winch/cmd_vel')
 # The envelope's edges: holds one way that end by themselves.
 EDGES = (SURFACE, BOTTOM, CABLE, CABLE_IN)
-EDGE_QUIET = 10.0  # s without a hold at an edge: that run of holds has ended
+EDGE_QUIET = 60.0  # s without a hold at an edge: that run of holds has ended
 EDGE_SUMMARY = 3600.0  # s between the lines of a run of holds at an edge that goes on
 
 
