@@ -35,6 +35,11 @@ def _python_files():
     yield ROOT / 'setup.py'
 
 
+def _firmware_files():
+    for pattern in ('*.c', '*.cpp', '*.h', '*.ino', 'Makefile'):
+        yield from sorted((ROOT / 'firmware').rglob(pattern))
+
+
 @pytest.mark.copyright
 @pytest.mark.linter
 def test_copyright():
@@ -42,9 +47,10 @@ def test_copyright():
         from ament_copyright.main import main
     except ImportError:
         missing = []
-        for path in _python_files():
+        for path in [*_python_files(), *_firmware_files()]:
             head = path.read_text(encoding='utf-8')[:1200]
-            if not (head.startswith('# Copyright ') and NOTICE in head):
+            comment = '# ' if path.suffix == '.py' or path.name == 'Makefile' else '// '
+            if not (head.startswith(comment + 'Copyright ') and NOTICE in head):
                 missing.append(str(path.relative_to(ROOT)))
         assert not missing, 'files without the copyright and licence header: ' + \
             ', '.join(missing)

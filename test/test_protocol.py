@@ -14,7 +14,13 @@
 
 """The serial line protocol: encoding, decoding, refusals and line splitting (no ports)."""
 
+import math
+from pathlib import Path
+import re
+
 import pytest
+from tether_mpc.core.ms5837 import compensate
+from tether_mpc.core.ms5837 import crc4
 from tether_mpc.core.protocol import checksum
 from tether_mpc.core.protocol import decode
 from tether_mpc.core.protocol import encode
@@ -71,3 +77,60 @@ def test_the_splitter_keeps_partial_lines_and_drops_endless_ones():
     assert splitter.feed(b'NG*00\nTM1') == [b'TM1,1,PING*00']
     splitter.feed(b'x' * (3 * MAX_LINE))
     assert splitter.dropped == 1
+
+
+VECTORS = Path(__file__).resolve().parents[1] / 'firmware' / 'protocol_vectors.txt'
+
+
+def _vectors():
+    """Return the shared vectors (the firmware's host test reads the same file) as params."""
+    rows = []
+    for number, text in enumerate(VECTORS.read_text(encoding='ascii').splitlines(), 1):
+        if text and not text.startswith('#'):
+            rows.append(pytest.param(*(text.split('\t') + [''])[:4], id=f'line{number}'))
+    return rows
+
+
+def _unescape(text):
+    """Return the bytes of a vector's input (a backslash, x and two hex digits: that byte)."""
+    return re.sub(rb'\\x([0-9a-fA-F]{2})', lambda m: bytes([int(m[1], 16)]),
+                  text.encode('ascii'))
+
+
+def _same_number(a, b):
+    return (math.isnan(a) and math.isnan(b)) or a == b
+
+
+@pytest.mark.parametrize('kind, given, result, detail', _vectors())
+def test_the_shared_vectors_hold_for_the_python_side(kind, given, result, detail):
+    if kind == 'decode':
+        if result == 'ok':
+            message = decode(_unescape(given))
+            assert ','.join([str(message.seq), message.verb, *message.fields]) == detail
+        else:
+            with pytest.raises(ProtocolError, match=re.escape(detail)):
+                decode(_unescape(given))
+    elif kind in ('number', 'integer'):
+        message = decode(encode(1, 'X', given))
+        converter = int if kind == 'integer' else float
+        if result == 'ok':
+            assert _same_number(numbers(message, 1, converter)[0], float(detail))
+        else:
+            with pytest.raises(ProtocolError, match='do not parse'):
+                numbers(message, 1, converter)
+    elif kind == 'encode':
+        seq, verb, *fields = given.split(',')
+        if result == 'too long':
+            with pytest.raises(ProtocolError, match='too long'):
+                encode(int(seq), verb, *fields)
+        else:
+            assert encode(int(seq), verb, *fields) == result.encode('ascii') + b'\n'
+    elif kind == 'crc4':
+        assert crc4([int(w) for w in given.split(',')]) == int(result)
+    elif kind == 'compensate':
+        d1, d2, *prom = (int(w) for w in given.split(','))
+        pa, centi, pa_first, centi_first = (int(v) for v in result.split(','))
+        assert compensate(d1, d2, prom) == (pa, centi / 100.0)
+        assert compensate(d1, d2, prom, second_order=False) == (pa_first, centi_first / 100.0)
+    else:
+        pytest.fail(f'unknown vector kind {kind!r}')

@@ -85,8 +85,11 @@ class Pulser {
           ? magnitude - static_cast<int32_t>(ramp) : desired;
     }
     if (desired <= 0 && magnitude <= static_cast<int32_t>(StartHz * 1000UL)) {
-      rate_ = 0;  // slow enough to stop (or reverse) at once: no more pulses this way
+      // Slow enough to stop: no more pulses this way. A reversal waits one interval at the
+      // start rate before its DIR change and first pulse.
+      rate_ = 0;
       last_ = kIdleTicks;
+      event.wait = TickHz / StartHz;
       return event;
     }
     if (magnitude < 1) magnitude = 1;

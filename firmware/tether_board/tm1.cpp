@@ -226,7 +226,7 @@ bool convert(const Message &message, size_t count, bool integer, double *values,
   memcpy(verb, message.verb, message.verb_len);
   verb[message.verb_len] = 0;
   if (message.count != count) {
-    snprintf(reason, kReasonSize, "%s needs %u field(s), got %u", verb,
+    snprintf(reason, kReasonSize, "%.24s needs %u field(s), got %u", verb,
              static_cast<unsigned>(count), static_cast<unsigned>(message.count));
     return false;
   }
@@ -241,7 +241,7 @@ bool convert(const Message &message, size_t count, bool integer, double *values,
       size_t n = message.fields_len < 40 ? message.fields_len : 40;
       memcpy(shown, message.fields, n);
       shown[n] = 0;
-      snprintf(reason, kReasonSize, "%s: field(s) %s do not parse", verb, shown);
+      snprintf(reason, kReasonSize, "%.24s: field(s) %.40s do not parse", verb, shown);
       return false;
     }
     if (integer) {

@@ -25,11 +25,17 @@ this one parser. See ``docs/serial_protocol.md``.
 """
 
 from dataclasses import dataclass
+import re
 
 VERSION = 'TM1'
 MAX_LINE = 120  # bytes, newline excluded
 MAX_SEQ = 65535  # the sequence number wraps to 0 after this
 _HEX_DIGITS = frozenset('0123456789ABCDEF')  # upper case only, as the spec says
+# What a number field may be (the firmware's parser takes exactly these): no blanks, no
+# underscores, no hex, unlike Python's float() and int().
+_FLOAT = re.compile(r'[+-]?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|'
+                    r'(?i:inf|infinity|nan))')
+_INTEGER = re.compile(r'[+-]?[0-9]+')
 
 
 class ProtocolError(ValueError):
@@ -104,14 +110,25 @@ def decode(line):
 
 
 def numbers(message, count, kind=float):
-    """Return ``count`` fields of ``message`` as ``kind``; raise ProtocolError otherwise."""
+    """
+    Return ``count`` fields of ``message`` as ``kind`` (float or int).
+
+    A float field is ``[+-]digits[.digits][e[+-]digits]`` (or ``.digits``), ``inf``,
+    ``infinity`` or ``nan``; an int field is ``[+-]digits``: what the firmware takes too.
+
+    Raises
+    ------
+    ProtocolError
+        Another number of fields, or a field that is not such a number.
+
+    """
     if len(message.fields) != count:
         raise ProtocolError(f'{message.verb} needs {count} field(s), got {len(message.fields)}')
-    try:
-        return [kind(field) for field in message.fields]
-    except ValueError:
-        raise ProtocolError(f'{message.verb}: field(s) {",".join(message.fields)} do not '
-                            'parse') from None
+    pattern = _INTEGER if kind is int else _FLOAT
+    if not all(pattern.fullmatch(field) for field in message.fields):
+        raise ProtocolError(f'{message.verb}: field(s) {",".join(message.fields)[:40]} do not '
+                            'parse')
+    return [kind(field) for field in message.fields]
 
 
 class LineSplitter:
