@@ -27,5 +27,7 @@ esac
 ensure_venv test.txt
 # The shore tests start a real Mosquitto broker (docs/ashore.md): root installs it once.
 ensure_mosquitto 'the shore tests' || exit 1
+# The firmware tests build the board firmware and run it under simavr (Debian packages).
+ensure_firmware_tools 'the firmware tests' || exit 1
 cd "$TETHER_ROOT"
 exec "$TETHER_VENV/bin/python" -m pytest test "${selection[@]}" "$@"

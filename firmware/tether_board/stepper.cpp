@@ -42,9 +42,10 @@ uint32_t g_valid_at = 0;     // ms of the last valid command
 uint32_t g_reported_at = 0;
 
 uint32_t on_timer() {
+  // The pulse first, so that its edge keeps the compare's time (next() counts it).
+  if (g_pulser.rate() != 0) board::step_pulse();
   PulseEvent event = g_pulser.next();
   if (event.set_dir) board::set_dir(event.forward);
-  if (event.pulse) board::step_pulse();
   return event.wait;
 }
 

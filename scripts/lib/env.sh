@@ -3,7 +3,8 @@
 # repository root), ROS_AUTOMATIC_DISCOVERY_RANGE (default LOCALHOST) and ROS_DOMAIN_ID
 # (default one of 100..199 picked from the script's pid), both exported. Sets TETHER_ROOT (the
 # repository) and TETHER_VENV; tether_select_executables sets TETHER_MODE, TETHER_LIB and
-# TETHER_PY, tether_argv sets TETHER_ARGV; ensure_mosquitto installs the broker. Functions
+# TETHER_PY, tether_argv sets TETHER_ARGV; ensure_mosquitto installs the broker,
+# ensure_firmware_tools the firmware's toolchain and simulator. Functions
 # return non-zero on failure; none exits.
 # shellcheck shell=bash
 
@@ -79,6 +80,30 @@ ensure_mosquitto() {
     fi
     echo "Installing mosquitto ($1 needs it) ..." >&2
     apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mosquitto \
+        >/dev/null
+}
+
+# The Debian packages that build the firmware (arduino-mk, the AVR core and toolchain) and run
+# it under simavr (the harness builds against libsimavr and libsimavrparts).
+TETHER_FIRMWARE_PACKAGES=(arduino-mk arduino-core-avr gcc-avr avr-libc simavr libsimavr-dev
+                          libsimavrparts1 libelf-dev gcc make)
+
+# ensure_firmware_tools WHY: make sure TETHER_FIRMWARE_PACKAGES are installed: as root, install
+# the missing ones; otherwise say what to run once, naming WHY they are needed, and return 1.
+ensure_firmware_tools() {
+    local package missing=()
+    for package in "${TETHER_FIRMWARE_PACKAGES[@]}"; do
+        dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q 'install ok installed' ||
+            missing+=("$package")
+    done
+    [ "${#missing[@]}" = 0 ] && return 0
+    if [ "$(id -u)" != 0 ]; then
+        echo "error: $1 needs ${missing[*]}; run once as root:" \
+            "apt-get update && apt-get install -y ${TETHER_FIRMWARE_PACKAGES[*]}" >&2
+        return 1
+    fi
+    echo "Installing ${missing[*]} ($1 needs them) ..." >&2
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}" \
         >/dev/null
 }
 
