@@ -172,15 +172,19 @@ void pulser_checks() {
       pulser.set_target(-700000);  // a reversal: ramp down, stop, DIR, ramp up
       reversed = true;
     }
+    bool due = pulser.pulse_due();
     PulseEvent event = pulser.next();
+    check(due == event.pulse, __LINE__, "pulse_due() disagrees with next()");
     if (event.pulse) {
       ++pulses;
       if (last_pulse >= 0) {
         double interval = t - last_pulse;
         if (last_interval > 0 && interval < 0.05 && last_interval < 0.05) {
-          // |rate change| <= 6000 Hz/s times the interval before it, one tick either side
+          // |rate change| <= 6000 Hz/s times the time between the intervals' middles
+          // (2 % for the discrete steps), one tick either side
           double jump = fabs(1.0 / interval - 1.0 / last_interval) -
-                        6000.0 * last_interval - (1.0 / interval) * (1.0 / interval) * 1e-6;
+                        6000.0 * 1.02 * (interval + last_interval) / 2 -
+                        (1.0 / interval) * (1.0 / interval) * 1e-6;
           if (jump > max_jump) max_jump = jump;
         }
         check(1.0 / interval <= 1500.0 * 1.0005, __LINE__, "a pulse above 1500 Hz");
@@ -197,6 +201,15 @@ void pulser_checks() {
   check(pulser.rate() == -700000, __LINE__, "reversal not completed");
   pulser.stop();
   check(pulser.rate() == 0 && !pulser.next().pulse, __LINE__, "stop");
+  // A crawl (0.6 Hz: 1.7 s between pulses) does not hold off a faster command.
+  TestPulser slow;
+  slow.set_target(600);
+  double u = 0;
+  while (u < 0.05) u += slow.next().wait / 2e6;
+  slow.set_target(1200000);
+  while (u < 0.4) u += slow.next().wait / 2e6;
+  check(slow.rate() == 1200000, __LINE__, "still at " + std::to_string(slow.rate()) +
+        " mHz 0.35 s after a 1200 Hz command");
 }
 
 }  // namespace

@@ -40,7 +40,9 @@ class Pulser {
   static_assert(TickHz * 1000ULL <= 0xFFFFFFFFULL, "TickHz * 1000 must fit 32 bits");
   static const uint32_t kIdleTicks = TickHz / 2000;  // 0.5 ms between looks when stopped
 
-  Pulser() : target_(0), rate_(0), steps_(0), frac_(0), last_(kIdleTicks), forward_(true) {}
+  Pulser()
+      : target_(0), rate_(0), steps_(0), frac_(0), last_(kIdleTicks), elapsed_(0),
+        remaining_(0), waited_(0), planned_(0), forward_(true) {}
 
   // The rate to ramp to (the caller clamps it); call with interrupts off.
   void set_target(int32_t mhz) { target_ = mhz; }
@@ -50,14 +52,22 @@ class Pulser {
     target_ = 0;
     rate_ = 0;
     frac_ = 0;
+    remaining_ = 0;
   }
   int32_t rate() const { return rate_; }
+  // Whether the call now due gives a pulse (so the interrupt can give it first).
+  bool pulse_due() const { return rate_ != 0 && remaining_ <= waited_; }
   int32_t steps() const { return steps_; }
 
-  // Called by the timer interrupt when the last wait has elapsed.
+  // Called by the timer interrupt when the last wait has elapsed. While an interval runs it
+  // is called every kPollTicks: a new target then re-plans the interval at once (a slow
+  // rate does not hold off a faster command until its long interval ends).
   PulseEvent next() {
     PulseEvent event = {false, false, forward_, kIdleTicks};
+    elapsed_ += waited_;
+    remaining_ = remaining_ > waited_ ? remaining_ - waited_ : 0;
     if (rate_ == 0) {
+      waited_ = kIdleTicks;
       if (target_ == 0) return event;
       // Start from rest: DIR first, the first pulse after its setup time.
       forward_ = target_ > 0;
@@ -68,51 +78,87 @@ class Pulser {
       rate_ = forward_ ? static_cast<int32_t>(magnitude) : -static_cast<int32_t>(magnitude);
       frac_ = 0;
       last_ = DirSetupTicks;
-      event.wait = DirSetupTicks;
+      elapsed_ = 0;
+      remaining_ = DirSetupTicks;
+      planned_ = target_;
+      event.wait = waited_ = DirSetupTicks;
       return event;
     }
-    event.pulse = true;
-    steps_ += forward_ ? 1 : -1;
-    // The ramp: at most AccelHzPerS times the interval just finished.
-    int32_t magnitude = forward_ ? rate_ : -rate_;
-    int32_t desired = forward_ ? target_ : -target_;  // negative: a reversal
-    uint32_t ramp = (last_ > TickHz / 8 ? TickHz / 8 : last_) * kRampPerTick;
-    if (desired > magnitude) {
-      magnitude = (desired - magnitude > static_cast<int32_t>(ramp))
-          ? magnitude + static_cast<int32_t>(ramp) : desired;
-    } else if (desired < magnitude) {
-      magnitude = (magnitude - desired > static_cast<int32_t>(ramp))
-          ? magnitude - static_cast<int32_t>(ramp) : desired;
+    if (remaining_ == 0) {
+      event.pulse = true;
+      steps_ += forward_ ? 1 : -1;
+      last_ = elapsed_;
+      elapsed_ = 0;
+      planned_ = target_;
+      if (!plan(last_, true)) {
+        // Slow enough to stop: no more pulses this way. A reversal waits one interval at
+        // the start rate before its DIR change and first pulse.
+        rate_ = 0;
+        event.wait = waited_ = TickHz / StartHz;
+        remaining_ = 0;
+        return event;
+      }
+    } else if (target_ != planned_) {
+      planned_ = target_;
+      plan(elapsed_, false);
     }
-    if (desired <= 0 && magnitude <= static_cast<int32_t>(StartHz * 1000UL)) {
-      // Slow enough to stop: no more pulses this way. A reversal waits one interval at the
-      // start rate before its DIR change and first pulse.
-      rate_ = 0;
-      last_ = kIdleTicks;
-      event.wait = TickHz / StartHz;
-      return event;
-    }
-    if (magnitude < 1) magnitude = 1;
-    rate_ = forward_ ? magnitude : -magnitude;
-    // Interval = TickHz / rate, its remainder carried so that the mean rate is exact.
-    const uint32_t numerator = TickHz * 1000UL;
-    uint32_t wait = numerator / static_cast<uint32_t>(magnitude);
-    frac_ += numerator % static_cast<uint32_t>(magnitude);
-    if (frac_ >= static_cast<uint32_t>(magnitude)) {
-      frac_ -= static_cast<uint32_t>(magnitude);
-      ++wait;
-    }
-    last_ = wait;
-    event.wait = wait;
+    // Polls cut off whole milliseconds, never a sliver too short for the timer to schedule.
+    event.wait = waited_ = remaining_ < 2 * kPollTicks ? remaining_ : kPollTicks;
     return event;
   }
 
  private:
+  static const uint32_t kPollTicks = TickHz / 1000;  // 1 ms
+
+  // `current` moved toward `desired` by at most AccelHzPerS for `ticks`.
+  static int32_t toward(int32_t current, int32_t desired, uint32_t ticks) {
+    const int32_t ramp = static_cast<int32_t>((ticks > TickHz / 8 ? TickHz / 8 : ticks) *
+                                              kRampPerTick);
+    if (desired > current) return desired - current > ramp ? current + ramp : desired;
+    if (desired < current) return current - desired > ramp ? current - ramp : desired;
+    return current;
+  }
+
+  // The rate after `ramp_ticks` of ramping toward the target, and the interval to the next
+  // pulse (from the last one). False when it is time to stop (only when `may_stop`).
+  bool plan(uint32_t ramp_ticks, bool may_stop) {
+    const int32_t current = forward_ ? rate_ : -rate_;
+    const int32_t desired = forward_ ? target_ : -target_;  // negative: a reversal
+    const uint32_t numerator = TickHz * 1000UL;
+    // The ramp over the time between the middles of the last interval and the next: first
+    // guessed from the last one alone, then with the next interval that guess gives (so that
+    // speeding up and slowing down both keep to AccelHzPerS, and cancel out).
+    int32_t magnitude = toward(current, desired, ramp_ticks);
+    if (magnitude != desired && magnitude > 0) {
+      uint32_t next = numerator / static_cast<uint32_t>(magnitude);
+      magnitude = toward(current, desired, (ramp_ticks + next) / 2);
+    }
+    if (desired <= 0 && magnitude <= static_cast<int32_t>(StartHz * 1000UL)) {
+      if (may_stop) return false;
+      return true;  // mid-interval: the interval under way ends, then the stop
+    }
+    if (magnitude < 1) magnitude = 1;
+    rate_ = forward_ ? magnitude : -magnitude;
+    // Interval = TickHz / rate, its remainder carried so that the mean rate is exact.
+    uint32_t interval = numerator / static_cast<uint32_t>(magnitude);
+    frac_ += numerator % static_cast<uint32_t>(magnitude);
+    if (frac_ >= static_cast<uint32_t>(magnitude)) {
+      frac_ -= static_cast<uint32_t>(magnitude);
+      ++interval;
+    }
+    remaining_ = interval > elapsed_ ? interval - elapsed_ : 1;
+    return true;
+  }
+
   volatile int32_t target_;
   volatile int32_t rate_;
   volatile int32_t steps_;
-  uint32_t frac_;
-  uint32_t last_;
+  uint32_t frac_;       // the interval's carried remainder (mHz * ticks)
+  uint32_t last_;       // the last interval, ticks
+  uint32_t elapsed_;    // since the last pulse (or the start), ticks
+  uint32_t remaining_;  // until the next pulse, ticks
+  uint32_t waited_;     // the wait the last call returned
+  int32_t planned_;     // the target the interval was planned for
   bool forward_;
 };
 

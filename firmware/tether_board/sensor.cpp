@@ -63,6 +63,7 @@ void fail(const char *what) {
 }
 
 void not_answering() {
+  g_have_prom = false;  // read again when it answers (it may be another sensor)
   char reason[tm1::kReasonSize];
   snprintf(reason, sizeof(reason), "sensor not answering on I2C (address 0x%02X); retrying",
            ms5837::kAddress);

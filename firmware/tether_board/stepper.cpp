@@ -43,7 +43,7 @@ uint32_t g_reported_at = 0;
 
 uint32_t on_timer() {
   // The pulse first, so that its edge keeps the compare's time (next() counts it).
-  if (g_pulser.rate() != 0) board::step_pulse();
+  if (g_pulser.pulse_due()) board::step_pulse();
   PulseEvent event = g_pulser.next();
   if (event.set_dir) board::set_dir(event.forward);
   return event.wait;
