@@ -10,13 +10,15 @@ Run one cast on the running ROS 2 stack: the five nodes as separate processes (s
 plant), a monitor that scores the cast from what the nodes publish, then a clean stop.
 
   scripts/run_cast.sh --cast CAST.yaml [--params P.yaml]... [--set NODE.PARAM=VALUE]...
-                      [--namespace NS] [--out DIR] [--start-delay S] [--quiet] [--emulate]
-                      [--one-process]
+                      [--namespace NS] [--out DIR] [--start-delay S] [--quiet]
+                      [--emulate | --firmware] [--one-process]
 
 --one-process: the five nodes in one process (the buoy executable, for small computers),
 logging to DIR/logs/buoy.log.
 --emulate: the firmware emulator's stepper and sensor boards on pseudo-terminals instead of
 sim_plant, so stepper_pfm and depth_sensor run through their serial code.
+--firmware: the same through the boards' real firmware (firmware/tether_board, built for the
+Mega 2560 by scripts/build_firmware.sh, both roles) run by simavr, the plant behind its pins.
 Output in DIR (default out/runs/<time>): params.yaml and cast.yaml (exactly what ran),
 bag/ (every topic, rosbag2 MCAP), logs/<node>.log, samples.csv and summary.json.
 Ctrl-C stops the motor first, then the rest. Exit status: 0 when the cast was done and
@@ -35,6 +37,7 @@ while [ $# -gt 0 ]; do
         --start-delay) start_delay="${2:?--start-delay needs seconds}"; shift 2 ;;
         --quiet) quiet=(--quiet); shift ;;
         --emulate) STACK_EMULATE=1; shift ;;
+        --firmware) STACK_FIRMWARE=1; shift ;;
         --one-process) STACK_ONE_PROCESS=1; shift ;;
         -h|--help) usage ;;
         *) echo "run_cast.sh: unknown argument $1" >&2; usage ;;

@@ -9,7 +9,7 @@ usage() {
 Start one buoy's stack (simulated plant, the emulated boards, or the boards), until Ctrl-C.
 
   scripts/start_buoy.sh [--namespace NS] [--params P.yaml]... [--set NODE.PARAM=VALUE]...
-                        [--out DIR] [--emulate | --no-sim-plant] [--one-process]
+                        [--out DIR] [--emulate | --firmware | --no-sim-plant] [--one-process]
                         [--mission FILE] [--state-dir DIR] [--data-dir DIR]
                         [--no-recorder] [--no-mission] [--log-stdout]
 
@@ -20,6 +20,8 @@ DIR/bags/<YYYY-MM-DD>/<HHMMSS>-plan<N> (the recorder's split cast; recorder.max_
 recorder.min_free_space bound them). The state kept across restarts goes to --state-dir
 (default DIR/state), the daily hold files to --data-dir (default DIR/data).
 --one-process: the five nodes in one process (the buoy executable, for small computers).
+--emulate: the emulated boards (tools/emulator.py) instead of sim_plant; --firmware: the boards'
+  real firmware under simavr instead (scripts/build_firmware.sh builds it).
 --no-sim-plant: no simulated plant, the boards on the ports the parameters set (hardware).
 --mission FILE: the mission node runs FILE from the start (checked first); without it the
   mission node waits for a mission on its topic (scripts/send.sh --mission FILE).
@@ -38,6 +40,7 @@ while [ $# -gt 0 ]; do
     if [ "$STACK_SHIFT" -gt 0 ]; then shift "$STACK_SHIFT"; continue; fi
     case "$1" in
         --emulate) STACK_EMULATE=1; shift ;;
+        --firmware) STACK_FIRMWARE=1; shift ;;
         --one-process) STACK_ONE_PROCESS=1; shift ;;
         --no-sim-plant) no_sim_plant=1; shift ;;
         --mission) STACK_MISSION_FILE="${2:?--mission needs a file}"; shift 2 ;;

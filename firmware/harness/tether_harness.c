@@ -33,6 +33,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <poll.h>
+#include <signal.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -51,6 +52,12 @@
 #define SENSOR_ADDRESS 0x76
 
 static avr_t *g_avr;
+static volatile sig_atomic_t g_stop = 0;
+
+static void on_signal(int sig) {
+  (void)sig;
+  g_stop = 1;
+}
 static FILE *g_events;
 
 // ---- pins ----
@@ -317,6 +324,9 @@ int main(int argc, char **argv) {
     watches[u].uart = (char)('0' + u);
     avr_irq_register_notify(ptys[u].irq + IRQ_UART_PTY_BYTE_OUT, on_rx_byte, &watches[u]);
   }
+  signal(SIGINT, on_signal);
+  signal(SIGTERM, on_signal);
+  signal(SIGPIPE, SIG_IGN);
   fprintf(g_events, "READY\n");
   fflush(g_events);
 
@@ -333,7 +343,7 @@ int main(int argc, char **argv) {
     if (g_avr->cycle < next_check) continue;
     next_check = g_avr->cycle + slice;
     fflush(g_events);
-    if (serve_stdin()) break;
+    if (g_stop || serve_stdin()) break;
     double simulated = (double)(g_avr->cycle - anchor) / FREQUENCY;
     double ahead = simulated - (wall_now() - start);
     if (ahead > 0) {

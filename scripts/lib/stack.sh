@@ -2,6 +2,7 @@
 # after env.sh. The caller sets STACK_OUT (run folder) and STACK_NAMESPACE (may be empty);
 # optional inputs: STACK_RECORD (1: run the recorder, default), STACK_MONITOR (1: cast_monitor
 # listens too), STACK_EMULATE (1: the firmware emulator's boards instead of sim_plant),
+# STACK_FIRMWARE (1: the boards' real firmware under simavr instead, scripts/build_firmware.sh),
 # STACK_ONE_PROCESS (1: the nodes in one `buoy` process, one executor, logs in logs/buoy.log),
 # STACK_BAG (the recording's folder), STACK_SPLIT (cast: one bag per cast, STACK_BAG their root,
 # kept from run to run), STACK_MISSION (1: the mission node too, its own process, with
@@ -74,6 +75,14 @@ stack_prepare() {
     # Through the parameter file: a -p on the command line does not override a node's own
     # section of a --params-file.
     local boards=()
+    if [ "${STACK_FIRMWARE:-0}" = 1 ]; then
+        if [ "${STACK_EMULATE:-0}" = 1 ]; then
+            echo "error: --emulate and --firmware together" >&2
+            return 2
+        fi
+        "$TETHER_ROOT/scripts/build_firmware.sh" --quiet --role both || return 1
+        STACK_EMULATE=1 STACK_BOARDS=firmware
+    fi
     if [ "${STACK_EMULATE:-0}" = 1 ]; then
         # The firmware emulator's boards replace sim_plant; the nodes use the serial path.
         mkdir -p "$STACK_OUT/dev"
@@ -170,7 +179,13 @@ stack_start_nodes() {
         stack_start recorder "${STACK_ROS_ARGS[@]}"
         sleep 0.5  # the recorder's subscriptions exist before the first message is sent
     fi
-    if [ "${STACK_EMULATE:-0}" = 1 ]; then
+    if [ "${STACK_BOARDS:-}" = firmware ]; then
+        stack_spawn firmware "$TETHER_PY" -m tether_mpc.tools.firmware \
+            --params "$STACK_OUT/params.yaml" \
+            --stepper "$STACK_OUT/dev/stepper" --sensor "$STACK_OUT/dev/sensor"
+        echo "started the boards' firmware under simavr (pid ${STACK_PIDS[firmware]}):" \
+            "$STACK_OUT/dev/stepper, $STACK_OUT/dev/sensor"
+    elif [ "${STACK_EMULATE:-0}" = 1 ]; then
         stack_spawn emulator "$TETHER_PY" -m tether_mpc.tools.emulator \
             --params "$STACK_OUT/params.yaml" \
             --stepper "$STACK_OUT/dev/stepper" --sensor "$STACK_OUT/dev/sensor"
@@ -251,10 +266,10 @@ stack_stop_all() {
     trap - INT TERM
     stack_stop stepper_pfm || status=1
     for name in "${!STACK_PIDS[@]}"; do
-        case "$name" in stepper_pfm|recorder|emulator) ;; *) others+=("$name") ;; esac
+        case "$name" in stepper_pfm|recorder|emulator|firmware) ;; *) others+=("$name") ;; esac
     done
     if [ "${#others[@]}" -gt 0 ]; then stack_stop "${others[@]}" || status=1; fi
-    stack_stop recorder emulator || status=1
+    stack_stop recorder emulator firmware || status=1
     if [ "$status" = 0 ]; then
         echo "all nodes stopped"
     else
