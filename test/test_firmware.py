@@ -35,6 +35,7 @@ from tether_mpc.core.protocol import LineSplitter
 from tether_mpc.core.protocol import numbers
 from tether_mpc.core.protocol import ProtocolError
 from tether_mpc.core.protocol import Sequence
+from tether_mpc.io.serial_link import SerialLink
 from tether_mpc.tools.emulator import PROM
 from tether_mpc.tools.emulator import raw_for
 from tether_mpc.tools.firmware import build
@@ -391,3 +392,40 @@ def test_a_missing_sensor_and_a_bad_prom_are_reported_and_retried_never_a_hang(b
     sensor.messages.clear()
     harness.set_prom(PROM)
     assert sensor.wait_for(lambda m: [x for x in m if x.verb == 'PT'], 3.0)
+
+
+def test_a_port_unplugged_mid_move_is_reopened_by_the_link_and_the_motor_stopped(
+        firmware_elf, tmp_path):
+    """The nodes' SerialLink on the firmware's UART: the pty goes for 1.5 s, then returns."""
+    harness = Harness(firmware_elf, tmp_path / 'stepper')
+    connects, faults = [], []
+    link = SerialLink(str(tmp_path / 'stepper'), silence_timeout=0.5,
+                      on_connect=lambda port: (connects.append(time.monotonic()),
+                                               port.send('STOP')))
+    try:
+        def serve(seconds, rate=None):
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                if rate is not None:
+                    link.send('RATE', rate)
+                faults.extend(kind for kind, _ in link.poll()[1])
+                time.sleep(0.05)
+        serve(0.3)
+        serve(1.0, 800.0)
+        moving = len(harness.steps)
+        assert moving > 300 and connects
+        harness.unplug(0, 1.5)
+        serve(3.0, 800.0)  # the host keeps asking; the link reopens when the port is back
+        assert [plugged for _, _, plugged in harness.plugs] == [False, True]
+        unplugged_at, plugged_at = harness.plugs[0][1], harness.plugs[1][1]
+        assert 'port' in faults and len(connects) == 2
+        # Unplugged: the board's watchdog stopped the motor (0.5 s and a ramp-down) ...
+        stopped = [at for at, _, _ in harness.steps if unplugged_at < at < plugged_at]
+        assert stopped and max(stopped) - unplugged_at < 0.5 + 800.0 / ACCEL + 0.05
+        # ... and the first line after the reconnection is the link's STOP.
+        after = [text for uart, at, text in harness.received if at > plugged_at]
+        assert after and decode(after[0].encode('ascii')).verb == 'STOP'
+        assert harness.steps[-1][0] > plugged_at  # and the move goes on
+    finally:
+        link.close()
+        harness.close()

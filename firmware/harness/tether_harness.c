@@ -25,26 +25,30 @@
 //   D <cycle> <level>    DIR changed          E <cycle> <level>   ENA changed (1: released)
 //   L <uart> <cycle> <text>   a line the host sent reached the UART (its newline)
 //   B <cycle> <behind_ms>     the simulation fell behind real time (re-anchored)
+//   P <uart> <cycle> 0|1      that UART's port unplugged / plugged back in
 //   READY                     the pseudo-terminals are linked
 // Standard input, one command a line: `V <d1> <d2>` the sensor's next raw readings,
 // `A 0|1` the sensor absent (no ACK) or present, `C <c0> ... <c6>` a new PROM (a corrupt one
-// for tests). End of input (the parent gone) ends the harness.
+// for tests), `U <uart> <seconds>` unplug that UART's port for so long (the pseudo-terminal
+// closed, the link removed; a new one linked after). End of input (the parent gone) ends the
+// harness.
 
 #include <errno.h>
 #include <fcntl.h>
 #include <poll.h>
+#include <pty.h>
 #include <signal.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <termios.h>
 #include <time.h>
 #include <unistd.h>
 
 #include <avr_ioport.h>
 #include <avr_twi.h>
 #include <avr_uart.h>
-#include <parts/uart_pty.h>
 #include <sim_avr.h>
 #include <sim_elf.h>
 
@@ -72,30 +76,143 @@ static void on_pin(struct avr_irq_t *irq, uint32_t value, void *param) {
   }
 }
 
-// ---- the host's lines reaching each UART ----
+// ---- each UART on a pseudo-terminal ----
 
 typedef struct {
   char uart;
-  char line[256];
-  size_t len;
-} rx_watch_t;
+  const char *link;
+  int master, slave;      // -1 while unplugged
+  int xon;                // the UART has room for input
+  uint8_t in[4096];       // from the host, not yet given to the UART
+  size_t in_len, in_at;
+  char line[256];         // the host's line being received (for the L events)
+  size_t line_len;
+  double replug_at;       // wall time to plug back in (0: plugged)
+  avr_irq_t *to_avr;
+} port_t;
 
-static void on_rx_byte(struct avr_irq_t *irq, uint32_t value, void *param) {
-  (void)irq;
-  rx_watch_t *watch = (rx_watch_t *)param;
-  char c = (char)value;
-  if (c == '\n') {
-    watch->line[watch->len] = 0;
-    for (size_t i = 0; i < watch->len; ++i) {
-      unsigned char b = (unsigned char)watch->line[i];
-      if (b < 0x20 || b >= 0x7f) watch->line[i] = '?';
-    }
-    fprintf(g_events, "L %c %llu %s\n", watch->uart, (unsigned long long)g_avr->cycle,
-            watch->line);
-    watch->len = 0;
-  } else if (watch->len < sizeof(watch->line) - 1) {
-    watch->line[watch->len++] = c;
+static port_t g_ports[2];
+
+static int link_pty(const char *slave, const char *link) {
+  char temporary[4096];
+  snprintf(temporary, sizeof(temporary), "%s.tmp", link);
+  unlink(temporary);
+  if (symlink(slave, temporary) != 0 || rename(temporary, link) != 0) {
+    fprintf(stderr, "tether_harness: cannot link %s to %s: %s\n", link, slave, strerror(errno));
+    return -1;
   }
+  return 0;
+}
+
+static int port_open(port_t *p) {
+  char name[256];
+  struct termios tio;
+  if (openpty(&p->master, &p->slave, name, NULL, NULL) < 0) {
+    fprintf(stderr, "tether_harness: cannot open a pty: %s\n", strerror(errno));
+    return -1;
+  }
+  for (int i = 0; i < 2; ++i) {
+    int fd = i ? p->slave : p->master;
+    tcgetattr(fd, &tio);
+    cfmakeraw(&tio);
+    tcsetattr(fd, TCSANOW, &tio);
+  }
+  fcntl(p->master, F_SETFL, fcntl(p->master, F_GETFL) | O_NONBLOCK);
+  p->in_len = p->in_at = 0;
+  return link_pty(name, p->link);
+}
+
+static void port_close(port_t *p) {
+  unlink(p->link);
+  if (p->master >= 0) close(p->master);
+  if (p->slave >= 0) close(p->slave);
+  p->master = p->slave = -1;
+}
+
+static void on_uart_output(struct avr_irq_t *irq, uint32_t value, void *param) {
+  (void)irq;
+  port_t *p = (port_t *)param;
+  uint8_t byte = (uint8_t)value;
+  if (p->master >= 0 && write(p->master, &byte, 1) < 0) {
+    // nobody reading and the pty full: a real UART's bytes are lost too
+  }
+}
+
+static void on_xon(struct avr_irq_t *irq, uint32_t value, void *param) {
+  (void)irq;
+  (void)value;
+  ((port_t *)param)->xon = 1;
+}
+
+static void on_xoff(struct avr_irq_t *irq, uint32_t value, void *param) {
+  (void)irq;
+  (void)value;
+  ((port_t *)param)->xon = 0;
+}
+
+static void note_byte(port_t *p, char c) {
+  if (c == '\n') {
+    p->line[p->line_len] = 0;
+    for (size_t i = 0; i < p->line_len; ++i) {
+      unsigned char b = (unsigned char)p->line[i];
+      if (b < 0x20 || b >= 0x7f) p->line[i] = '?';
+    }
+    fprintf(g_events, "L %c %llu %s\n", p->uart, (unsigned long long)g_avr->cycle, p->line);
+    p->line_len = 0;
+  } else if (p->line_len < sizeof(p->line) - 1) {
+    p->line[p->line_len++] = c;
+  }
+}
+
+static int port_attach(port_t *p, char uart, const char *link) {
+  memset(p, 0, sizeof(*p));
+  p->uart = uart;
+  p->link = link;
+  p->master = p->slave = -1;
+  uint32_t flags = 0;
+  avr_ioctl(g_avr, AVR_IOCTL_UART_GET_FLAGS(uart), &flags);
+  flags &= ~AVR_UART_FLAG_STDIO;  // the bytes are ours, not simavr's console's
+  avr_ioctl(g_avr, AVR_IOCTL_UART_SET_FLAGS(uart), &flags);
+  avr_irq_register_notify(avr_io_getirq(g_avr, AVR_IOCTL_UART_GETIRQ(uart), UART_IRQ_OUTPUT),
+                          on_uart_output, p);
+  avr_irq_register_notify(avr_io_getirq(g_avr, AVR_IOCTL_UART_GETIRQ(uart), UART_IRQ_OUT_XON),
+                          on_xon, p);
+  avr_irq_register_notify(avr_io_getirq(g_avr, AVR_IOCTL_UART_GETIRQ(uart), UART_IRQ_OUT_XOFF),
+                          on_xoff, p);
+  p->to_avr = avr_io_getirq(g_avr, AVR_IOCTL_UART_GETIRQ(uart), UART_IRQ_INPUT);
+  return port_open(p);
+}
+
+static double wall_now(void);
+
+static void port_serve(port_t *p) {
+  if (!p->link) return;
+  if (p->replug_at > 0) {
+    if (wall_now() < p->replug_at) return;
+    p->replug_at = 0;
+    if (port_open(p) == 0) {
+      fprintf(g_events, "P %c %llu 1\n", p->uart, (unsigned long long)g_avr->cycle);
+    }
+    return;
+  }
+  if (p->in_at == p->in_len) p->in_at = p->in_len = 0;
+  if (p->master >= 0 && p->in_len < sizeof(p->in)) {
+    ssize_t n = read(p->master, p->in + p->in_len, sizeof(p->in) - p->in_len);
+    if (n > 0) p->in_len += (size_t)n;
+  }
+  while (p->xon && p->in_at < p->in_len) {
+    uint8_t byte = p->in[p->in_at++];
+    avr_raise_irq(p->to_avr, byte);
+    note_byte(p, (char)byte);
+  }
+}
+
+static void port_unplug(port_t *p, double seconds) {
+  if (!p->link || p->replug_at > 0) return;
+  port_close(p);
+  p->line_len = 0;
+  p->replug_at = wall_now() + seconds;
+  fprintf(g_events, "P %c %llu 0\n", p->uart, (unsigned long long)g_avr->cycle);
 }
 
 // ---- the MS5837-30BA ----
@@ -223,6 +340,10 @@ static int serve_stdin(void) {
         g_sensor.d2 = (uint32_t)d2;
       } else if (sscanf(buffer, "A %d", &present) == 1) {
         g_sensor.present = present;
+      } else if (buffer[0] == 'U' && buffer[1] == ' ') {
+        int uart = buffer[2] - '0';
+        double seconds = atof(buffer + 3);
+        if (uart == 0 || uart == 1) port_unplug(&g_ports[uart], seconds);
       } else if (buffer[0] == 'C' && buffer[1] == ' ') {
         parse_prom(buffer + 2, g_sensor.prom);
       }
@@ -239,17 +360,6 @@ static double wall_now(void) {
   struct timespec t;
   clock_gettime(CLOCK_MONOTONIC, &t);
   return t.tv_sec + t.tv_nsec * 1e-9;
-}
-
-static int link_pty(const char *slave, const char *link) {
-  char temporary[4096];
-  snprintf(temporary, sizeof(temporary), "%s.tmp", link);
-  unlink(temporary);
-  if (symlink(slave, temporary) != 0 || rename(temporary, link) != 0) {
-    fprintf(stderr, "tether_harness: cannot link %s to %s: %s\n", link, slave, strerror(errno));
-    return -1;
-  }
-  return 0;
 }
 
 int main(int argc, char **argv) {
@@ -314,15 +424,8 @@ int main(int argc, char **argv) {
   g_sensor.d2 = 6815414;
   sensor_attach(&g_sensor);
 
-  static uart_pty_t ptys[2];
-  static rx_watch_t watches[2];
   for (int u = 0; u < 2; ++u) {
-    if (!links[u]) continue;
-    uart_pty_init(g_avr, &ptys[u]);
-    uart_pty_connect(&ptys[u], (char)('0' + u));
-    if (link_pty(ptys[u].port[0].slavename, links[u])) return 1;
-    watches[u].uart = (char)('0' + u);
-    avr_irq_register_notify(ptys[u].irq + IRQ_UART_PTY_BYTE_OUT, on_rx_byte, &watches[u]);
+    if (links[u] && port_attach(&g_ports[u], (char)('0' + u), links[u])) return 1;
   }
   signal(SIGINT, on_signal);
   signal(SIGTERM, on_signal);
@@ -344,6 +447,8 @@ int main(int argc, char **argv) {
     next_check = g_avr->cycle + slice;
     fflush(g_events);
     if (g_stop || serve_stdin()) break;
+    port_serve(&g_ports[0]);
+    port_serve(&g_ports[1]);
     double simulated = (double)(g_avr->cycle - anchor) / FREQUENCY;
     double ahead = simulated - (wall_now() - start);
     if (ahead > 0) {
@@ -356,10 +461,7 @@ int main(int argc, char **argv) {
     }
   }
   for (int u = 0; u < 2; ++u) {
-    if (links[u]) {
-      unlink(links[u]);
-      uart_pty_stop(&ptys[u]);
-    }
+    if (links[u]) port_close(&g_ports[u]);
   }
   fflush(g_events);
   return 0;

@@ -44,5 +44,6 @@
 
 // Sensor.
 #define TETHER_SENSOR_RETRY_MS 1000  // a sensor that does not answer: ERR, and again after this
+#define TETHER_D1_PER_D2 10          // pressure conversions per temperature conversion
 
 #endif  // TETHER_BOARD_CONFIG_H_

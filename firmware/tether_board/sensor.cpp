@@ -39,6 +39,8 @@ uint16_t g_prom[7];
 uint32_t g_since = 0;        // us: when the current wait began
 uint32_t g_retry_at = 0;     // ms
 uint32_t g_d1 = 0;
+uint32_t g_d2 = 0;            // the last temperature conversion
+uint8_t g_d1_since_d2 = 0;    // pressure conversions since it
 
 bool command(uint8_t code) {
   Wire.beginTransmission(ms5837::kAddress);
@@ -55,6 +57,7 @@ bool read(uint8_t code, uint8_t count, uint32_t *value) {
 }
 
 void fail(const char *what) {
+  g_d2 = 0;  // a new temperature first, after the retry
   char reason[tm1::kReasonSize];
   snprintf(reason, sizeof(reason), "%s", what);
   send_error(*g_port, g_sequence, reason);
@@ -181,25 +184,41 @@ void poll() {
       break;
     case kWaitD1:
       if (now - g_since < ms5837::kConversionUs) break;
-      if (!read(ms5837::kAdcRead, 3, &g_d1) || !command(ms5837::kConvertD2)) {
+      if (!read(ms5837::kAdcRead, 3, &g_d1)) {
         not_answering();
         break;
       }
-      g_since = now;
-      g_state = kWaitD2;
-      break;
-    case kWaitD2: {
-      if (now - g_since < ms5837::kConversionUs) break;
-      uint32_t d2;
-      if (!read(ms5837::kAdcRead, 3, &d2)) {
-        not_answering();
-        break;
-      }
-      if (g_d1 == 0 || d2 == 0) {
+      if (g_d1 == 0) {
         fail("sensor conversion read as 0 (read before it ended)");
         break;
       }
-      emit(g_d1, d2);
+      // The temperature changes slowly: D2 only after every TETHER_D1_PER_D2-th D1 (and
+      // first), so that a pressure reading comes every conversion (about 18 ms), not every
+      // other one: half the age of a depth.
+      if (g_d2 == 0 || ++g_d1_since_d2 >= TETHER_D1_PER_D2) {
+        if (!command(ms5837::kConvertD2)) {
+          not_answering();
+          break;
+        }
+        g_since = now;
+        g_state = kWaitD2;
+        break;
+      }
+      emit(g_d1, g_d2);
+      g_state = kConvertD1;
+      break;
+    case kWaitD2: {
+      if (now - g_since < ms5837::kConversionUs) break;
+      if (!read(ms5837::kAdcRead, 3, &g_d2)) {
+        not_answering();
+        break;
+      }
+      if (g_d2 == 0) {
+        fail("sensor conversion read as 0 (read before it ended)");
+        break;
+      }
+      g_d1_since_d2 = 0;
+      emit(g_d1, g_d2);
       g_state = kConvertD1;
       break;
     }

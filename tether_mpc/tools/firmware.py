@@ -27,7 +27,8 @@ sensor role's at ``--sensor``, as ``tools.emulator`` links its boards. The step 
 firmware gives on its STEP pin (with DIR, while ENA energises the driver) move the core plant
 with the ``sim_plant`` parameters; the plant's depth, as pressure, is what the MS5837 modelled
 on the firmware's I2C bus converts next (raw D1/D2 for the board's PROM). SIGUSR2 catches the
-payload fast (the drum turns, the depth stays) or frees it again.
+payload fast (the drum turns, the depth stays) or frees it again; SIGUSR1 unplugs the stepper
+UART's port for 1.5 s (its pseudo-terminal closed, then a new one linked), as the emulator's.
 """
 
 import argparse
@@ -57,6 +58,7 @@ ELF = ROOT / 'firmware' / 'tether_board' / 'build-mega-both' / 'tether_board.elf
 HARNESS = ROOT / 'firmware' / 'harness' / 'tether_harness'
 BUILD = ROOT / 'scripts' / 'build_firmware.sh'
 CPU_HZ = 16e6   # the Mega's clock: the harness's event times are its cycles
+PERIOD = 0.01   # s between plant steps
 
 
 class FirmwareError(RuntimeError):
@@ -110,6 +112,7 @@ class Harness:
         self.ena_changes = []    # (time s, level: 1 released)
         self.received = []       # (uart, time s, line) the host's lines reaching the UARTs
         self.behind = []         # (time s, ms) the simulation fell behind real time
+        self.plugs = []          # (uart, time s, plugged) the ports unplugged and back
         self.dir = 0
         self.ena = 1
         self.net_steps = 0       # signed, the pulses given while the driver was energised
@@ -146,6 +149,9 @@ class Harness:
                 elif kind == 'L' and self.record:
                     uart, cycle, text = (rest.split(' ', 2) + [''])[:3]
                     self.received.append((uart, int(cycle) / CPU_HZ, text))
+                elif kind == 'P':
+                    uart, cycle, plugged = rest.split()
+                    self.plugs.append((uart, int(cycle) / CPU_HZ, plugged == '1'))
                 elif kind == 'B':
                     cycle, ms = rest.split()
                     self.behind.append((int(cycle) / CPU_HZ, float(ms)))
@@ -169,6 +175,10 @@ class Harness:
     def set_prom(self, words):
         """Give the modelled sensor another PROM (read at the firmware's next reset)."""
         self.command('C ' + ' '.join(str(int(w)) for w in words))
+
+    def unplug(self, uart, seconds):
+        """Unplug UART ``uart`` (0 or 1) for ``seconds``: its pty closed, then a new one."""
+        self.command(f'U {int(uart)} {float(seconds)}')
 
     def take_steps(self):
         """Return the net pulses since the last call (driver energised only)."""
@@ -197,11 +207,16 @@ class Harness:
 
 
 class FirmwareBoards:
-    """The firmware (both roles) and the plant its pulses move, stepped every sample period."""
+    """
+    The firmware (both roles) and the plant its pulses move, stepped every :data:`PERIOD`.
+
+    Faster than sim_plant's sample period: the modelled sensor converts whenever the firmware
+    asks (about every 18 ms), so its depth must be no staler than a real one's.
+    """
 
     def __init__(self, parameters, stepper_link, sensor_link, elf=ELF, harness=HARNESS):
         plant_settings = node_settings(parameters, 'sim_plant')
-        self.period = plant_settings[PlantNodeSettings].sample_period
+        self.period = min(PERIOD, plant_settings[PlantNodeSettings].sample_period)
         self.plant = WinchPlant(plant_settings[PlantSettings], plant_settings[WinchLimits],
                                 self.period, plant_settings[SeaSettings])
         self.water = DepthConverter(plant_settings[DepthSettings])
@@ -220,7 +235,10 @@ class FirmwareBoards:
         next_at = last + self.period
         while not stop() and self.harness.alive:
             while faults:
-                faults.pop(0)
+                if faults.pop(0) == 'unplug':
+                    self.harness.unplug(0, 1.5)
+                    print('fault: stepper UART unplugged for 1.5 s', flush=True)
+                    continue
                 self.plant.held = not self.plant.held
                 print(f'fault: payload {"held fast" if self.plant.held else "free"}',
                       flush=True)
@@ -260,6 +278,7 @@ def main(argv=None):
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stopping.append(True))
     faults = []
+    signal.signal(signal.SIGUSR1, lambda *_: faults.append('unplug'))
     signal.signal(signal.SIGUSR2, lambda *_: faults.append('hold'))
     print(f'firmware {args.elf} under simavr: stepper UART on {args.stepper}, sensor UART on '
           f'{args.sensor}', flush=True)
