@@ -51,7 +51,9 @@ def test_a_cast_through_the_firmware_tracks_as_with_sim_plant(
     online = json.loads((out / 'summary.json').read_text())
     offline = simulate(load_cast(plan), collect_parameters([CONFIG / 'tank.yaml'])).summary
     assert online['mse_m2'] == pytest.approx(offline['mse_m2'], rel=0.25)
-    assert online['samples'] == pytest.approx(offline['samples'], abs=3)
+    # The board converts as often as the sensor can (about every 18 ms), not at the sample
+    # period of sim_plant: more readings, none fewer.
+    assert online['samples'] >= offline['samples'] - 3
     assert online['pulses'] == pytest.approx(offline['pulses'], rel=0.1)
     logs = {name: (out / 'logs' / f'{name}.log').read_text()
             for name in ('stepper_pfm', 'depth_sensor', 'firmware')}
