@@ -172,23 +172,23 @@ def test_the_step_count_is_the_integral_of_the_commanded_rates(board):
     """
     A move as stepper_pfm commands it (a new rate every 20 ms, ramped), out and back, at rest.
 
-    The commands ramp at half the board's limit: a board that follows a staircase of rates at
-    its ramp limit lags each step by a triangle (its area set by the host's timing), and only
-    moves within that limit can be asked to match the integral.
+    The commands ramp at half the board's limit: a board following a staircase of rates lags
+    each step by a triangle, the same up as down, and only moves within its ramp can be asked
+    to match the integral.
     """
     harness, stepper, _ = board
-    slope = ACCEL / 2
-
-    def rate_at(t):  # out at 1500 Hz for 2.6 s, through zero, back for 2.4 s, to rest
-        up, hold = MAX_RATE / slope, 2.6
-        if t < up + hold:
-            return min(MAX_RATE, slope * t)
-        if t < 3 * up + hold:
-            return MAX_RATE - slope * (t - up - hold)
-        if t < 3 * up + 2 * hold - 0.2:
-            return -MAX_RATE
-        return min(0.0, -MAX_RATE + slope * (t - 3 * up - 2 * hold + 0.2))
-    _run_profile(stepper, rate_at, 4 * MAX_RATE / slope + 2 * 2.6 - 0.2 + 0.05)
+    # Steps of 60 Hz every 20 ms (3000 Hz/s): each a step the board follows in 10 ms. The
+    # sequence, not the clock, sets each rate, so a late line (the host stalled) only holds a
+    # rate longer, which the integral counts too.
+    step, hold = 60.0, 130  # 130 x 20 ms at 1500 Hz
+    ramp = [step * k for k in range(1, int(MAX_RATE / step) + 1)]
+    rates = (ramp + [MAX_RATE] * hold + ramp[::-1][1:] + [0.0] + [-r for r in ramp] +
+             [-MAX_RATE] * (hold - 10) + [-r for r in ramp[::-1][1:]] + [0.0])
+    for rate in rates:
+        started = time.monotonic()
+        stepper.send('RATE', rate)
+        stepper.poll()
+        time.sleep(max(0.0, 0.02 - (time.monotonic() - started)))
     assert _settled(harness, stepper)
     assert not [s for s in _states(stepper.messages) if s.fields[2] != 'OK'], \
         'the watchdog fired: the host (this test) stalled for 0.5 s'
