@@ -45,5 +45,6 @@
 // Sensor.
 #define TETHER_SENSOR_RETRY_MS 1000  // a sensor that does not answer: ERR, and again after this
 #define TETHER_D1_PER_D2 10          // pressure conversions per temperature conversion
+#define TETHER_SENSOR_PERIOD_US 50000UL  // one reading each 50 ms (the nodes' sample period)
 
 #endif  // TETHER_BOARD_CONFIG_H_

@@ -27,7 +27,7 @@ namespace sensor {
 
 namespace {
 
-enum State { kStart, kResetWait, kConvertD1, kWaitD1, kWaitD2, kFailed };
+enum State { kStart, kResetWait, kIdle, kConvertD1, kWaitD1, kConvertD2, kWaitD2, kFailed };
 
 Stream *g_port = 0;
 tm1::Sequence g_sequence;
@@ -41,6 +41,7 @@ uint32_t g_retry_at = 0;     // ms
 uint32_t g_d1 = 0;
 uint32_t g_d2 = 0;            // the last temperature conversion
 uint8_t g_d1_since_d2 = 0;    // pressure conversions since it
+uint32_t g_next_at = 0;       // us: when the next reading's D1 starts
 
 bool command(uint8_t code) {
   Wire.beginTransmission(ms5837::kAddress);
@@ -172,7 +173,15 @@ void poll() {
       g_state = kResetWait;
       break;
     case kResetWait:  // the reset reloads the PROM: 2.8 ms
-      if (now - g_since >= 5000 && read_prom()) g_state = kConvertD1;
+      if (now - g_since >= 5000 && read_prom()) {
+        g_state = kConvertD2;
+      }
+      break;
+    case kIdle:  // one reading each TETHER_SENSOR_PERIOD_US, its D1 just before it is sent
+      if (static_cast<int32_t>(now - g_next_at) < 0) break;
+      g_next_at += TETHER_SENSOR_PERIOD_US;
+      if (static_cast<int32_t>(now - g_next_at) > 0) g_next_at = now + TETHER_SENSOR_PERIOD_US;
+      g_state = kConvertD1;
       break;
     case kConvertD1:
       if (!command(ms5837::kConvertD1)) {
@@ -192,22 +201,20 @@ void poll() {
         fail("sensor conversion read as 0 (read before it ended)");
         break;
       }
-      // The temperature changes slowly: D2 only after every TETHER_D1_PER_D2-th D1 (and
-      // first), so that a pressure reading comes every conversion (about 18 ms), not every
-      // other one: half the age of a depth.
-      if (g_d2 == 0 || ++g_d1_since_d2 >= TETHER_D1_PER_D2) {
-        if (!command(ms5837::kConvertD2)) {
-          not_answering();
-          break;
-        }
-        g_since = now;
-        g_state = kWaitD2;
+      emit(g_d1, g_d2);
+      // The temperature changes slowly: a D2 after every TETHER_D1_PER_D2-th reading, in the
+      // time until the next one (so the pressure is never older than one conversion).
+      g_state = ++g_d1_since_d2 >= TETHER_D1_PER_D2 ? kConvertD2 : kIdle;
+      break;
+    case kConvertD2:
+      if (!command(ms5837::kConvertD2)) {
+        not_answering();
         break;
       }
-      emit(g_d1, g_d2);
-      g_state = kConvertD1;
+      g_since = now;
+      g_state = kWaitD2;
       break;
-    case kWaitD2: {
+    case kWaitD2:
       if (now - g_since < ms5837::kConversionUs) break;
       if (!read(ms5837::kAdcRead, 3, &g_d2)) {
         not_answering();
@@ -218,10 +225,8 @@ void poll() {
         break;
       }
       g_d1_since_d2 = 0;
-      emit(g_d1, g_d2);
-      g_state = kConvertD1;
+      g_state = kIdle;
       break;
-    }
   }
 }
 
