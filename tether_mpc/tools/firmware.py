@@ -206,6 +206,22 @@ class Harness:
         self._reader.join(2.0)
 
 
+class _Pulses:
+    """The plant's motor when the firmware drives it: the pulses given are what turned it."""
+
+    def __init__(self):
+        self.rate = 0.0
+
+    def step(self, rate, dt):
+        """Return ``rate`` as it is (the firmware already clamped and ramped it)."""
+        self.rate = rate
+        return rate
+
+    def stop(self):
+        """Stop (the plant's own use)."""
+        self.rate = 0.0
+
+
 class FirmwareBoards:
     """
     The firmware (both roles) and the plant its pulses move, stepped every :data:`PERIOD`.
@@ -219,6 +235,9 @@ class FirmwareBoards:
         self.period = min(PERIOD, plant_settings[PlantNodeSettings].sample_period)
         self.plant = WinchPlant(plant_settings[PlantSettings], plant_settings[WinchLimits],
                                 self.period, plant_settings[SeaSettings])
+        # No second limiter: a count of pulses over 10 ms (1500 Hz: 15 +- 1) is no rate to
+        # clamp or ramp again, and every pulse the firmware gave moved the drum.
+        self.plant.motor = _Pulses()
         self.water = DepthConverter(plant_settings[DepthSettings])
         self.harness = Harness(elf, stepper_link, sensor_link, record=False, harness=harness)
         self.harness.set_raw(*raw_for(self.water.pressure(self.plant.step(0.0, self.period))))
