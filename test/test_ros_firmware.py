@@ -80,8 +80,9 @@ def test_a_sensor_that_does_not_answer_on_i2c_takes_the_sensor_timeout_path(
     stacks.append(probe)
     depths = probe.record(Float64, 'depth', SENSOR_QOS)
     log = lambda: stack.log('depth_sensor')  # noqa: E731
-    assert probe.spin_until(lambda: 'no valid pressure reading' in log(), 20.0), log()
-    assert 'sensor not answering on I2C (address 0x76)' in log()
+    # The node warns of the silence, and of the board's ERR (retried each second).
+    assert probe.spin_until(lambda: 'no valid pressure reading' in log() and
+                            'sensor not answering on I2C (address 0x76)' in log(), 20.0), log()
     assert depths == []
     # The sensor comes back: the node reads it (its PROM, checked, then raw readings).
     harness.set_present(True)

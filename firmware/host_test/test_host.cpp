@@ -210,6 +210,20 @@ void pulser_checks() {
   while (u < 0.4) u += slow.next().wait / 2e6;
   check(slow.rate() == 1200000, __LINE__, "still at " + std::to_string(slow.rate()) +
         " mHz 0.35 s after a 1200 Hz command");
+  // Nor a reversal: at 0.245 Hz (4 s between pulses), told -30 Hz, it turns within 30 ms.
+  TestPulser turn;
+  turn.set_target(245);
+  double v = 0;
+  while (v < 0.05) v += turn.next().wait / 2e6;
+  turn.set_target(-30000);
+  double turned = -1;
+  while (v < 1.0 && turned < 0) {
+    PulseEvent event = turn.next();
+    if (event.pulse && turn.steps() < 1) turned = v;
+    v += event.wait / 2e6;
+  }
+  check(turned > 0 && turned < 0.05 + 0.03, __LINE__, "the reversal from a crawl took " +
+        std::to_string(turned - 0.05) + " s");
 }
 
 }  // namespace

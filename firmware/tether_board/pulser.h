@@ -100,7 +100,14 @@ class Pulser {
       }
     } else if (target_ != planned_) {
       planned_ = target_;
-      plan(elapsed_, false);
+      if (!plan(elapsed_, true)) {
+        // Slow, and told to stop or turn: at once, not after the interval under way (at a
+        // crawl, seconds), no pulse lost (none was given), then the reversal's pause.
+        rate_ = 0;
+        event.wait = waited_ = TickHz / StartHz;
+        remaining_ = 0;
+        return event;
+      }
     }
     // Polls cut off whole milliseconds, never a sliver too short for the timer to schedule.
     event.wait = waited_ = remaining_ < 2 * kPollTicks ? remaining_ : kPollTicks;
@@ -135,7 +142,7 @@ class Pulser {
     }
     if (desired <= 0 && magnitude <= static_cast<int32_t>(StartHz * 1000UL)) {
       if (may_stop) return false;
-      return true;  // mid-interval: the interval under way ends, then the stop
+      return true;
     }
     if (magnitude < 1) magnitude = 1;
     rate_ = forward_ ? magnitude : -magnitude;
