@@ -15,8 +15,8 @@
 // The Arduino MKR NB 1500 (SAMD21) side of board.h: STEP on D2, DIR on D3, ENA on D4 (3.3 V:
 // see the README on driving a TB6600 from it); the pulse timer is TC3, counting at
 // 48 MHz / 16 = 3 MHz, its compare 0 interrupt scheduled at absolute times.
-// NOT COMPILED in this repository's tests (no arduino:samd core here): check it with
-// arduino-cli before trusting it on a bench.
+// Compiled and linked once by hand (see the README), never run on a board, and not built by
+// the tests (they have no SAMD toolchain): build it with arduino-cli before a bench run.
 
 #if defined(ARDUINO_ARCH_SAMD)
 
@@ -36,7 +36,7 @@ uint32_t (*g_handler)() = 0;
 volatile uint32_t g_remaining = 0;
 
 inline PortGroup *group(uint8_t pin) { return &PORT->Group[g_APinDescription[pin].ulPort]; }
-inline uint32_t bit(uint8_t pin) { return 1UL << g_APinDescription[pin].ulPin; }
+inline uint32_t pin_mask(uint8_t pin) { return 1UL << g_APinDescription[pin].ulPin; }
 
 inline void tc_sync() {
   while (TC3->COUNT16.STATUS.bit.SYNCBUSY) {
@@ -64,24 +64,24 @@ void begin_outputs() {
 
 void set_enabled(bool enabled) {
   if (enabled) {
-    group(kEnaPin)->OUTCLR.reg = bit(kEnaPin);
+    group(kEnaPin)->OUTCLR.reg = pin_mask(kEnaPin);
   } else {
-    group(kEnaPin)->OUTSET.reg = bit(kEnaPin);
+    group(kEnaPin)->OUTSET.reg = pin_mask(kEnaPin);
   }
 }
 
 void set_dir(bool forward) {
   if (forward) {
-    group(kDirPin)->OUTSET.reg = bit(kDirPin);
+    group(kDirPin)->OUTSET.reg = pin_mask(kDirPin);
   } else {
-    group(kDirPin)->OUTCLR.reg = bit(kDirPin);
+    group(kDirPin)->OUTCLR.reg = pin_mask(kDirPin);
   }
 }
 
 void step_pulse() {
-  group(kStepPin)->OUTSET.reg = bit(kStepPin);
+  group(kStepPin)->OUTSET.reg = pin_mask(kStepPin);
   delayMicroseconds(3);
-  group(kStepPin)->OUTCLR.reg = bit(kStepPin);
+  group(kStepPin)->OUTCLR.reg = pin_mask(kStepPin);
 }
 
 void begin_timer(uint32_t (*handler)()) {
