@@ -33,10 +33,11 @@ while [ $# -gt 0 ]; do
     esac
 done
 ensure_venv test.txt
-# The shore tests start a real Mosquitto broker (docs/ashore.md): root installs it once.
-ensure_mosquitto 'the shore tests' || exit 1
-# The clock tests move a node's wall clock with libfaketime (docs/unattended.md).
-ensure_faketime 'the clock tests' || exit 1
+# Debian packages, installed by root once: the shore tests start a real Mosquitto broker
+# (docs/ashore.md), the clock tests move a node's clock with libfaketime (docs/unattended.md),
+# the firmware tests build the boards' firmware and run it under simavr.
+ensure_debian_packages 'the shore, clock and firmware tests' "${TETHER_BROKER_PACKAGES[@]}" \
+    "${TETHER_CLOCK_PACKAGES[@]}" "${TETHER_FIRMWARE_PACKAGES[@]}" || exit 1
 cd "$TETHER_ROOT"
 if [ -z "$under_load" ]; then
     exec "$TETHER_VENV/bin/python" -m pytest test "${selection[@]}" "$@"

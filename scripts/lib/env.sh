@@ -4,7 +4,7 @@
 # (default one of 100..199 picked from the script's pid), both exported. Sets TETHER_ROOT (the
 # repository) and TETHER_VENV; tether_select_executables sets TETHER_MODE, TETHER_LIB and
 # TETHER_PY, tether_argv sets TETHER_ARGV; ensure_mosquitto installs the broker,
-# ensure_faketime libfaketime (the clock tests). Functions
+# ensure_debian_packages the Debian packages (TETHER_*_PACKAGES) a script needs. Functions
 # return non-zero on failure; none exits.
 # shellcheck shell=bash
 
@@ -60,6 +60,39 @@ ensure_venv() {
     echo "$wanted" > "$stamp"
 }
 
+# ensure_debian_packages WHY PACKAGE...: make sure these Debian packages are installed: as root,
+# install the missing ones (one apt-get update); otherwise say what to run once, naming WHY
+# they are needed, and return 1.
+ensure_debian_packages() {
+    local why="$1" package missing=()
+    shift
+    for package in "$@"; do
+        dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q 'install ok installed' ||
+            missing+=("$package")
+    done
+    [ "${#missing[@]}" = 0 ] && return 0
+    if [ "$(id -u)" != 0 ]; then
+        echo "error: $why needs ${missing[*]}; run once as root:" \
+            "apt-get update && apt-get install -y ${missing[*]}" >&2
+        return 1
+    fi
+    echo "Installing ${missing[*]} ($why needs them) ..." >&2
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}" \
+        >/dev/null
+}
+
+# The Mosquitto broker (the shore link's tests and scripts/broker.sh).
+TETHER_BROKER_PACKAGES=(mosquitto)
+# libfaketime, with which the clock tests move a node's wall clock (docs/unattended.md).
+TETHER_CLOCK_PACKAGES=(faketime)
+# What builds the firmware (arduino-mk, the AVR core and toolchain) and runs it under simavr
+# (the harness builds against libsimavr and libsimavrparts).
+TETHER_FIRMWARE_PACKAGES=(arduino-mk arduino-core-avr gcc-avr avr-libc simavr libsimavr-dev
+                          libsimavrparts1 libelf-dev gcc make)
+
+ensure_mosquitto() { ensure_debian_packages "$1" "${TETHER_BROKER_PACKAGES[@]}"; }
+ensure_firmware_tools() { ensure_debian_packages "$1" "${TETHER_FIRMWARE_PACKAGES[@]}"; }
+
 # Which of this package's executables to start: those of a sourced ROS 2 install when it has
 # the package (what `ros2 run tether_mpc NAME` would start), otherwise the ones installed into
 # the project venv (same lib/ layout). The executable itself, never `ros2 run`: ros2run keeps
@@ -67,39 +100,6 @@ ensure_venv() {
 # `ros2 run` could neither stop its nodes nor tell whether they stopped.
 # Sets TETHER_MODE (ros2 or venv), TETHER_LIB (the folder of the executables) and TETHER_PY
 # (a python that imports the package).
-# ensure_mosquitto WHY: make sure the Mosquitto broker (the Debian package) is installed: as
-# root, install it; otherwise say what to run once, naming WHY it is needed, and return 1.
-ensure_mosquitto() {
-    if command -v mosquitto >/dev/null 2>&1 || [ -x /usr/sbin/mosquitto ]; then
-        return 0
-    fi
-    if [ "$(id -u)" != 0 ]; then
-        echo "error: $1 needs mosquitto; run once as root:" \
-            "apt-get update && apt-get install -y mosquitto" >&2
-        return 1
-    fi
-    echo "Installing mosquitto ($1 needs it) ..." >&2
-    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mosquitto \
-        >/dev/null
-}
-
-# ensure_faketime WHY: make sure libfaketime (the Debian package faketime) is installed: as
-# root, install it; otherwise say what to run once, naming WHY it is needed, and return 1.
-ensure_faketime() {
-    if command -v faketime >/dev/null 2>&1 &&
-        compgen -G '/usr/lib/*/faketime/libfaketime.so.1' >/dev/null; then
-        return 0
-    fi
-    if [ "$(id -u)" != 0 ]; then
-        echo "error: $1 needs faketime; run once as root:" \
-            "apt-get update && apt-get install -y faketime" >&2
-        return 1
-    fi
-    echo "Installing faketime ($1 needs it) ..." >&2
-    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq faketime \
-        >/dev/null
-}
-
 tether_select_executables() {
     local prefix
     if command -v ros2 >/dev/null 2>&1 && prefix="$(ros2 pkg prefix tether_mpc 2>/dev/null)" &&
