@@ -32,16 +32,74 @@ import time
 from .tools.prepare import prepare
 
 
-EXECUTABLES = Path(sys.prefix) / 'lib' / 'tether_mpc'
+PACKAGE = 'tether_mpc'
+# The ament index's marker of an installed package, under an install prefix.
+AMENT_MARKER = Path('share') / 'ament_index' / 'resource_index' / 'packages' / PACKAGE
 NODES = ('sim_plant', 'stepper_pfm', 'depth_sensor', 'dmc_controller', 'trajectory_publisher')
 # The executable that runs the NODES in one process (sim_plant left out by NO_SIM_PLANT).
 BUOY = 'buoy'
 NO_SIM_PLANT = '--no-sim-plant'
 
 
-def executable(name):
-    """Path of an installed executable of the package."""
-    return str(EXECUTABLES / name)
+def ament_prefix(environ=None):
+    """
+    Return the install prefix of the package in the ament index, as ``ros2 pkg prefix`` does.
+
+    ``ament_index_python`` answers when it is importable and ``environ`` is the process's own
+    (it reads ``os.environ``); otherwise the first prefix of ``AMENT_PREFIX_PATH`` in
+    ``environ`` (default ``os.environ``) that holds the ament index's marker of the package.
+    None when the package is in no prefix of the index.
+    """
+    if environ is None:
+        try:
+            from ament_index_python.packages import get_package_prefix
+            from ament_index_python.packages import PackageNotFoundError
+        except ImportError:
+            pass
+        else:
+            try:
+                return Path(get_package_prefix(PACKAGE))
+            except (PackageNotFoundError, OSError):  # OSError: AMENT_PREFIX_PATH unset
+                return None
+    for prefix in (environ or os.environ).get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        if prefix and (Path(prefix) / AMENT_MARKER).is_file():
+            return Path(prefix)
+    return None
+
+
+def executables_folder(environ=None):
+    """
+    Return the folder of the package's executables, found the way ``ros2 run`` finds them.
+
+    ``<prefix>/lib/tether_mpc`` of the package's prefix in the ament index (a colcon
+    workspace's ``install/tether_mpc``, or ``/opt/ros/jazzy``), when that folder exists; else
+    the Python environment's own, ``sys.prefix/lib/tether_mpc`` (the project's ``.venv``, where
+    ``pip install -e .`` puts them).
+    """
+    prefix = ament_prefix(environ)
+    if prefix is not None and (prefix / 'lib' / PACKAGE).is_dir():
+        return prefix / 'lib' / PACKAGE
+    return Path(sys.prefix) / 'lib' / PACKAGE
+
+
+def executable(name, environ=None):
+    """
+    Return the path of the package's executable ``name`` (see :func:`executables_folder`).
+
+    Raises
+    ------
+    FileNotFoundError
+        When no such executable is installed there: the message says where it looked.
+
+    """
+    folder = executables_folder(environ)
+    path = folder / name
+    if not path.is_file():
+        raise FileNotFoundError(
+            f'no executable {name} in {folder} (the prefix of {PACKAGE} in the ament index, '
+            f'else {sys.prefix}/lib/{PACKAGE}): build and source the workspace, or run '
+            'scripts/test.sh, which installs the package into .venv')
+    return str(path)
 
 
 def node_log(folder, name):
