@@ -26,6 +26,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 COLCON = Path(sys.executable).with_name('colcon')
+# What `colcon test` runs from the workspace: nodes started from the install tree, one that
+# refuses a parameter and one that answers --help (both ros-marked), and a fast test.
+COLCON_TESTS = ('use_sim_time_at_start or answer_help_and_refuse or '
+                'first_prefix_that_has_the_package')
 
 
 # slow: a whole colcon build; ros: it also starts a node (stepper_pfm) from the install tree.
@@ -70,3 +74,25 @@ def test_colcon_build_installs_executables_and_the_ament_index_marker(tmp_path):
         env=dict(env, PYTHONPATH=str(site)), capture_output=True, text=True, timeout=60,
         cwd=tmp_path)
     assert node.returncode == 2 and 'command_timeout' in node.stderr, node.stderr
+
+    # `colcon test` from the workspace, as a ROS user runs it (a few `ros`-marked tests: the
+    # whole suite is run by hand): the harness finds the executables in the install tree by
+    # the ament index, not in a .venv.
+    installed = dict(env, PYTHONPATH=str(site), AMENT_PREFIX_PATH=str(install))
+    found = subprocess.run(
+        [sys.executable, '-c', 'from tether_mpc.stack import executable; '
+         'print(executable("sim_plant"))'],
+        env=installed, capture_output=True, text=True, timeout=60, cwd=source)
+    assert found.stdout.strip() == str(install / 'lib' / 'tether_mpc' / 'sim_plant'), \
+        found.stdout + found.stderr
+    tested = subprocess.run(
+        [str(COLCON), 'test', '--base-paths', 'src', '--event-handlers', 'console_direct-',
+         '--pytest-args', '-k', COLCON_TESTS],
+        cwd=tmp_path, env=installed, capture_output=True, text=True, timeout=600)
+    assert tested.returncode == 0, tested.stdout + tested.stderr
+    counted = subprocess.run([str(COLCON), 'test-result', '--test-result-base', 'build'],
+                             cwd=tmp_path, env=installed, capture_output=True, text=True,
+                             timeout=60)
+    assert counted.returncode == 0, counted.stdout + counted.stderr
+    assert re.search(r'Summary: [3-9] tests, 0 errors, 0 failures, 0 skipped', counted.stdout), \
+        counted.stdout
