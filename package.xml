@@ -11,7 +11,11 @@
   <maintainer email="maintainers@tether-mpc.invalid">tether_mpc maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <buildtool_depend>python3-setuptools</buildtool_depend>
+
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -26,13 +30,20 @@
   <exec_depend>python3-paho-mqtt</exec_depend>
   <!-- daqp (the QP solver), clarabel (the yardstick tool's QP solver) and rosbags (bag files)
        have no rosdep keys: pip installs them from requirements/runtime.txt (see the README,
-       "On a real ROS 2 Jazzy install"). -->
+       "On a real ROS 2 Jazzy install"). test/test_dependencies.py checks this file against the
+       imports of the package and its tests. -->
 
   <test_depend>ament_copyright</test_depend>
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>ament_xmllint</test_depend>
+  <!-- test_xmllint's check where ament_xmllint is missing; test_dependencies reads this file. -->
+  <test_depend>python3-catkin-pkg</test_depend>
+  <!-- test_colcon_build builds and tests the package in a colcon workspace. -->
+  <test_depend>python3-colcon-common-extensions</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <!-- mcap (a second MCAP reader that checks our bags) has no rosdep key: pip installs it from
+       requirements/test.txt; the tests that use it are skipped, saying why, without it. -->
   <!-- The real MQTT broker the shore tests start (docs/ashore.md). -->
   <test_depend>mosquitto</test_depend>
 

@@ -16,7 +16,6 @@
 
 import subprocess
 
-from mcap.reader import make_reader
 import pytest
 from tether_mpc.io.bag import BagWriteError
 from tether_mpc.io.bag import BagWriter
@@ -24,6 +23,14 @@ from tether_mpc.io.bag import read_bag
 from tether_mpc.io.bag import TYPESTORE
 
 FLOAT64 = 'std_msgs/msg/Float64'
+# mcap is an optional test dependency (requirements/test.txt; it has no rosdep key).
+MCAP_MISSING = ('mcap, the MCAP reader independent of rosbags that checks the bags, is not '
+                'installed (pip install -r requirements/test.txt)')
+
+
+def make_mcap_reader():
+    """Return ``mcap.reader.make_reader``; skip the test, saying why, without mcap."""
+    return pytest.importorskip('mcap.reader', reason=MCAP_MISSING).make_reader
 
 
 def _serialized(value):
@@ -34,13 +41,15 @@ def _mcap_values(bag):
     files = list(bag.glob('*.mcap'))
     assert len(files) == 1
     with open(files[0], 'rb') as stream:
-        reader = make_reader(stream)
+        reader = make_mcap_reader()(stream)
         return [(channel.topic, message.log_time)
                 for _, channel, message in reader.iter_messages()]
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_a_bag_is_readable_after_each_flush_and_complete_after_close(tmp_path, storage):
+    if storage == 'mcap':
+        make_mcap_reader()  # checked by a second reader: skipped first without it
     bag = tmp_path / 'bag'
     writer = BagWriter(bag, storage)
     writer.add_topic('/depth', FLOAT64)
@@ -85,6 +94,8 @@ def small_disk(tmp_path):
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_a_full_disk_leaves_the_bag_as_its_last_flush_left_it(small_disk, storage):
+    if storage == 'mcap':
+        make_mcap_reader()  # checked by a second reader: skipped first without it
     bag = small_disk / 'bag'
     writer = BagWriter(bag, storage)
     writer.add_topic('/depth', FLOAT64)
@@ -110,6 +121,8 @@ def test_a_full_disk_leaves_the_bag_as_its_last_flush_left_it(small_disk, storag
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_a_disk_that_fills_at_close_keeps_the_last_flush(small_disk, storage):
+    if storage == 'mcap':
+        make_mcap_reader()  # checked by a second reader: skipped first without it
     bag = small_disk / 'bag'
     writer = BagWriter(bag, storage)
     writer.add_topic('/depth', FLOAT64)

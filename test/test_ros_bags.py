@@ -17,10 +17,10 @@
 import signal
 import time
 
-from mcap.reader import make_reader
 import pytest
 from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Float64
+from test_bags import make_mcap_reader
 from tether_mpc.io.bag import read_bag
 from tether_mpc.nodes.qos import deep
 from tether_mpc.nodes.qos import SENSOR_QOS
@@ -47,6 +47,7 @@ def _record(stacks, folder, namespace, seconds, storage='mcap'):
 
 def test_a_recorder_killed_with_sigkill_leaves_a_bag_that_opens_with_all_but_the_last_second(
         stacks, tmp_path):
+    make_mcap_reader()  # a second reader checks the bag: skipped first without it
     stack, bag = _record(stacks, tmp_path, '/kill_test', 3.0)
     killed = time.time()
     stack.kill('recorder', signal.SIGKILL)
@@ -57,7 +58,7 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_that_opens_with_all_but_the
     # flush itself).
     assert killed - pressure[-1][0] < 1.0 + 0.2
     with open(next(bag.glob('*.mcap')), 'rb') as stream:  # an independent MCAP reader
-        count = sum(1 for _ in make_reader(stream).iter_messages())
+        count = sum(1 for _ in make_mcap_reader()(stream).iter_messages())
     assert count == sum(len(v) for v in messages.values())
 
 

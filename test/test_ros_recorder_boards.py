@@ -21,10 +21,10 @@ import subprocess
 import time
 
 from geometry_msgs.msg import Twist
-from mcap.reader import make_reader
 import pytest
 from std_msgs.msg import Float64
 from std_msgs.msg import String
+from test_bags import make_mcap_reader
 from test_bags import small_disk  # noqa: F401 (a fixture)
 from tether_mpc.core.disk import day_folder
 from tether_mpc.core.ms5837 import crc4
@@ -61,6 +61,7 @@ def _flushed(bag, topic):
 @pytest.mark.parametrize('on_failure', ['continue', 'stop'])
 def test_a_recorder_whose_disk_fills_says_why_exits_3_and_the_winch_does_as_configured(
         small_disk, stacks, tmp_path, on_failure):  # noqa: F811 (the fixture)
+    make_mcap_reader()  # a second reader checks the bag: skipped first without it
     bag = small_disk / 'bag'
     stack = Stack(tmp_path / 'run', '/full_disk',
                   nodes=('sim_plant', 'stepper_pfm', 'depth_sensor', 'dmc_controller',
@@ -113,7 +114,7 @@ def test_a_recorder_whose_disk_fills_says_why_exits_3_and_the_winch_does_as_conf
     kept = read_bag(bag)
     assert len(kept['/full_disk/depth']) > 10
     with open(next(bag.glob('*.mcap')), 'rb') as stream:
-        count = sum(1 for _ in make_reader(stream).iter_messages())
+        count = sum(1 for _ in make_mcap_reader()(stream).iter_messages())
     assert count == sum(len(v) for v in kept.values())
 
 
