@@ -245,7 +245,7 @@
 
 '/**/recorder':
   ros__parameters:
-    # Bag folder to create; empty: bags/<date-time> here (split cast: the root folder of the day folders; empty: bags)
+    # Bag folder to create (split cast: the root folder of the day folders), made absolute against the folder the recorder starts in; empty: $ROS_HOME/tether_mpc/bags/<YYYYmmdd-HHMMSS> (split cast: $ROS_HOME/tether_mpc/bags; $ROS_HOME defaults to ~/.ros). The scripts set it under their --out folder
     output: ''
     # Bag storage (one of: mcap, sqlite3)
     storage: mcap
@@ -255,7 +255,7 @@
     flush_period: 1.0
     # When the bag cannot be written (a full disk) the recorder exits with status 3, the bag kept as its last flush: continue (the winch goes on unrecorded) or stop (it first sends winch/stop true, the operator-stop latch) (one of: continue, stop)
     on_failure: continue
-    # none: one bag, output; cast: one bag per cast, output/<YYYY-MM-DD>/<HHMMSS>-plan<N> (UTC), a new bag when cast_state shows a new plan (a resumed one stays in the bag of its cast), output a root folder (empty: bags) (one of: none, cast)
+    # none: one bag, output; cast: one bag per cast, output/<YYYY-MM-DD>/<HHMMSS>-plan<N> (UTC), a new bag when cast_state shows a new plan (a resumed one stays in the bag of its cast), output a root folder (one of: none, cast)
     split: none
     # With split cast: how long the bag of a cast goes on after the cast is done; then nothing is recorded until the next cast [s] (range 0 .. 86400)
     cast_tail: 30.0

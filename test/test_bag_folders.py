@@ -15,10 +15,14 @@
 """One bag per cast on disk: listed oldest first, the oldest deleted to keep the bound."""
 
 import calendar
+import datetime
+import os
 
 from tether_mpc.io.bag_folders import cast_bags
 from tether_mpc.io.bag_folders import enforce_total_size
 from tether_mpc.io.bag_folders import new_bag_path
+from tether_mpc.nodes.recorder import bag_output
+from tether_mpc.nodes.recorder import default_bag_root
 
 NOON = calendar.timegm((2026, 3, 1, 12, 0, 0))
 
@@ -69,3 +73,23 @@ def test_a_new_bag_goes_into_the_day_folder_of_its_utc_date_under_a_free_name(tm
     assert new_bag_path(tmp_path, NOON, 2) == tmp_path / '2026-03-01' / '120000-plan2'
     _bag(tmp_path, '2026-03-01', '120000-plan2', 1)
     assert new_bag_path(tmp_path, NOON, 2) == tmp_path / '2026-03-01' / '120000-plan2-2'
+
+
+def test_the_recorder_s_default_output_is_absolute_under_ros_home_wherever_it_starts(
+        tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv('ROS_HOME', str(tmp_path / 'ros_home'))
+    now = datetime.datetime(2026, 5, 1, 12, 30, 5)
+    assert default_bag_root() == str(tmp_path / 'ros_home' / 'tether_mpc' / 'bags')
+    assert bag_output('', split=True) == default_bag_root()
+    stamped = os.path.join(default_bag_root(), '20260501-123005')
+    assert bag_output('', split=False, now=now) == stamped
+    # ROS_HOME unset: ~/.ros, as ROS's own logs.
+    monkeypatch.delenv('ROS_HOME')
+    monkeypatch.setenv('HOME', str(tmp_path / 'home'))
+    assert bag_output('', split=True) == str(tmp_path / 'home' / '.ros' / 'tether_mpc' / 'bags')
+    # A given output is kept, a relative one made absolute against where the recorder starts.
+    assert bag_output('/data/bags', split=True) == '/data/bags'
+    assert bag_output('run/bag', split=False) == str(tmp_path / 'run' / 'bag')
+    assert all(os.path.isabs(bag_output(out, split)) for out in ('', 'x', '/y')
+               for split in (False, True))

@@ -92,8 +92,11 @@ class PlantNodeSettings(Settings):
 class RecorderSettings(Settings):
     """What the recorder writes, where, and how often it makes the bag safe."""
 
-    output: str = setting('', '', 'Bag folder to create; empty: bags/<date-time> here (split '
-                          'cast: the root folder of the day folders; empty: bags)')
+    output: str = setting(
+        '', '', 'Bag folder to create (split cast: the root folder of the day folders), made '
+        'absolute against the folder the recorder starts in; empty: '
+        '$ROS_HOME/tether_mpc/bags/<YYYYmmdd-HHMMSS> (split cast: $ROS_HOME/tether_mpc/bags; '
+        '$ROS_HOME defaults to ~/.ros). The scripts set it under their --out folder')
     storage: str = setting('mcap', '', 'Bag storage', choices=('mcap', 'sqlite3'))
     topics: str = setting(
         '', '', 'Topics to record, separated by spaces or commas, relative to the namespace; '
@@ -109,7 +112,7 @@ class RecorderSettings(Settings):
     split: str = setting(
         'none', '', 'none: one bag, output; cast: one bag per cast, '
         'output/<YYYY-MM-DD>/<HHMMSS>-plan<N> (UTC), a new bag when cast_state shows a new '
-        'plan (a resumed one stays in the bag of its cast), output a root folder (empty: bags)',
+        'plan (a resumed one stays in the bag of its cast), output a root folder',
         choices=('none', 'cast'))
     cast_tail: float = setting(
         30.0, 's', 'With split cast: how long the bag of a cast goes on after the cast is done; '

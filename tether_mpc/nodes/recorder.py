@@ -42,6 +42,7 @@ the winch go on) until it is ``free_space_margin`` above again, from the next ca
 """
 
 import datetime
+import os
 from pathlib import Path
 import re
 import shutil
@@ -84,6 +85,33 @@ RECORDING_FAILED = 3  # exit status: the bag could not be written
 STOP_DELIVERY = 2.0  # s: how long the winch/stop of on_failure stop may take to be heard
 
 
+def default_bag_root():
+    """
+    Return the absolute folder the bags go under when ``output`` is empty.
+
+    ``$ROS_HOME/tether_mpc/bags`` (``$ROS_HOME`` defaults to ``~/.ros``, where ROS keeps its
+    logs), never the folder the recorder happens to be started from.
+    """
+    home = os.environ.get('ROS_HOME') or os.path.join(os.path.expanduser('~'), '.ros')
+    return os.path.abspath(os.path.join(home, 'tether_mpc', 'bags'))
+
+
+def bag_output(output, split, now=None):
+    """
+    Return the absolute bag folder (``split`` none) or root folder (``split`` cast).
+
+    ``output`` as given (a relative one made absolute against the current folder); empty:
+    :func:`default_bag_root`, with one bag per start named by its local date and time
+    (``<root>/<YYYYmmdd-HHMMSS>``) when not split.
+    """
+    if output:
+        return os.path.abspath(output)
+    if split:
+        return default_bag_root()
+    stamp = (now or datetime.datetime.now()).strftime('%Y%m%d-%H%M%S')
+    return os.path.join(default_bag_root(), stamp)
+
+
 class RecordingFailed(Exception):
     """The bag cannot be written; the recorder has said why and must exit."""
 
@@ -106,11 +134,10 @@ class RecorderNode(SettingsNode):
         self.bag = None  # None with split cast between casts
         self.types = {}  # topic: type name, of every topic subscribed (for each new bag)
         self.bag_messages = 0  # messages written into the current bag
+        output = bag_output(settings.output, self.split)
         if self.split:
-            output = settings.output or 'bags'
             self._start_split(output, settings)
         else:
-            output = settings.output or datetime.datetime.now().strftime('bags/%Y%m%d-%H%M%S')
             try:
                 self.bag = BagWriter(output, settings.storage)
             except Exception as error:  # rosbags raises its own errors; all: "cannot write"
