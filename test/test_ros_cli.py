@@ -29,6 +29,7 @@ import sys
 import time
 
 import pytest
+from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
@@ -136,6 +137,29 @@ def test_param_dump_reloads_and_doubles_stay_doubles(start_stack, tmp_path):
             other.close()
         assert node.poll() is None, (tmp_path / 'reload.log').read_text()
         assert again['/reload/sim_plant']['ros__parameters'] == parameters
+        # `ros2 param load` of the running node's own dump: every value is taken, through the
+        # parameter services (read-only ones and use_sim_time false among them), and describe
+        # says read-only for the displacements, which no set may change.
+        other = Probe('/reload', name='load_probe')
+        try:
+            client = other.parameter_client('sim_plant')
+            from rclpy.parameter import get_parameter_value
+            # As ros2param loads a file: each value's type guessed from its YAML text (a dumped
+            # `[]` is an empty bool array).
+            loaded = other.result(client.set_parameters([
+                Parameter.from_parameter_msg(ParameterMsg(
+                    name=name, value=get_parameter_value(yaml.safe_dump(value))))
+                for name, value in parameters.items()]))
+            assert [r.successful for r in loaded.results] == [True] * len(parameters), \
+                [r.reason for r in loaded.results if not r.successful]
+            described = other.result(client.describe_parameters(
+                ['displacement_times', 'use_sim_time', 'fluid_density'])).descriptors
+            assert [d.read_only for d in described] == [True, True, False]
+            refused = other.result(client.set_parameters(
+                [Parameter('displacement_times', value=[1.0])])).results[0]
+            assert not refused.successful and 'read-only' in refused.reason
+        finally:
+            other.close()
     finally:
         node.send_signal(signal.SIGINT)
         node.wait(timeout=10)
@@ -197,6 +221,72 @@ def test_a_settings_node_takes_a_context_namespace_and_overrides_as_rclpy_nodes_
         with pytest.raises(StartupError, match='control_horizon: 500 moves is above'):
             DmcControllerNode(context=context, namespace='/in_process_3',
                               cli_args=['--ros-args', '-p', 'control_horizon:=500'])
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def _another_value(node, name, value):
+    """Return a value of ``value``'s type other than it, within the setting's range if any."""
+    owner = node._owner.get(name)
+    spec = owner.specs()[name][1] if owner else None
+    bounded = spec is not None and spec.low is not None and spec.high is not None
+    if isinstance(value, bool):
+        return not value
+    if isinstance(value, (int, float)):
+        kind = type(value)
+        if bounded:
+            return kind(spec.high) if value != kind(spec.high) else kind(spec.low)
+        return value + kind(1)
+    if isinstance(value, str):
+        if spec is not None and spec.choices:
+            return next(choice for choice in spec.choices if choice != value)
+        return value + 'x'
+    return [1.0]
+
+
+def test_describe_says_read_only_exactly_for_what_is_refused_and_own_values_are_taken():
+    """
+    On every node of the stack: ``ros2 param load`` of its own values succeeds; read-only.
+
+    Every parameter set to the value it has is taken (``use_sim_time`` false, read-only
+    settings, rclpy's own read-only ones). Every parameter set to another value (of its type,
+    in its range) is refused if and only if ``describe`` says ``read_only``.
+    """
+    import rclpy
+    from rclpy.context import Context
+    from tether_mpc.nodes.buoy import BUOY_NODES
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        for cls in BUOY_NODES:
+            node = cls(context=context, namespace='/describe_test')
+            try:
+                names = sorted(node._parameters)
+                own = [node.get_parameter(name) for name in names]
+                assert all(r.successful for r in node.set_parameters(own)), cls.NAME
+                assert node.set_parameters_atomically(own).successful, cls.NAME
+                read_only = {name for name in names if node.describe_parameter(name).read_only}
+                assert {'use_sim_time', 'start_type_description_service'} <= read_only
+                for name, parameter in zip(names, own):
+                    other = Parameter(name, value=_another_value(node, name, parameter.value))
+                    result = node.set_parameters_atomically([other])
+                    assert result.successful == (name not in read_only), \
+                        f'{cls.NAME}.{name}: {result.reason}'
+                    if name in read_only:
+                        assert name in result.reason and 'read-only' in result.reason or (
+                            name == 'use_sim_time' and 'system clock' in result.reason)
+                        assert node.get_parameter(name).value == parameter.value
+                    else:
+                        assert node.set_parameters_atomically([parameter]).successful
+                # The settings' own: read-only exactly when not safe to change while running.
+                for owner in cls.SETTINGS:
+                    for name, (_, spec) in owner.specs().items():
+                        assert (name in read_only) == (not spec.runtime), f'{cls.NAME}.{name}'
+                if cls.NAME == 'sim_plant':
+                    assert {'displacement_times', 'displacement_offsets',
+                            'displacement_durations'} <= read_only
+            finally:
+                node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
 

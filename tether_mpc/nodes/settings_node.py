@@ -17,14 +17,20 @@ SettingsNode: a node whose ROS parameters are declared from the core's settings 
 
 Each tunable is declared from its :class:`~tether_mpc.core.settings.Spec`: the description
 carries the unit and range, the range is also a ROS range, and settings that are unsafe to
-change while running are read-only. A value the settings refuse (at start or by a parameter
-update) is refused with the settings' own message; at start the node then exits with status 2.
+change while running are read-only (so are ``use_sim_time``, always false, and rclpy's own
+start-up parameters): ``ros2 param describe`` says ``Read only: true`` for every parameter the
+node refuses to change. Setting a parameter to the value it has is never refused, so that
+``ros2 param load`` of a node's own dump succeeds. A value the settings refuse (at start or by
+a parameter update) is refused with the settings' own message; at start the node then exits
+with status 2.
 Which classes a node declares is ``NODE_SETTINGS[NAME]`` of :mod:`tether_mpc.core.node_settings`,
 named in each node's class as ``SETTINGS``.
 """
 
+import array
 import fcntl
 import json
+import math
 import os
 import tempfile
 
@@ -36,6 +42,7 @@ from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.exceptions import InvalidParameterValueException
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
@@ -50,6 +57,8 @@ from ..io.params import read_parameter_file
 
 # Parameters every rclpy node declares by itself.
 USE_SIM_TIME = 'use_sim_time'
+USE_SIM_TIME_REFUSED = (f'{USE_SIM_TIME} cannot change while running: the winch runs on the '
+                        'system clock, and its watchdogs on steady time')
 _ROS_PARAMETERS = {USE_SIM_TIME, 'start_type_description_service'}
 # Where nodes hold the lock on their name (per domain), and how often they look for a
 # namesake in the graph.
@@ -79,6 +88,19 @@ def _descriptor(default, spec):
         descriptor.floating_point_range = [FloatingPointRange(
             from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
     return descriptor
+
+
+_ARRAYS = {Parameter.Type.BYTE_ARRAY, Parameter.Type.BOOL_ARRAY, Parameter.Type.INTEGER_ARRAY,
+           Parameter.Type.DOUBLE_ARRAY, Parameter.Type.STRING_ARRAY}
+
+
+def _same_value(a, b):
+    # Parameter values: arrays (lists, tuples, array.array) element by element, NaN equal to NaN.
+    if isinstance(a, (list, tuple, array.array)) and isinstance(b, (list, tuple, array.array)):
+        return len(a) == len(b) and all(_same_value(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return type(a) is type(b) and a == b
 
 
 def given_parameter_names(node_name, cli_args=None, parameter_overrides=None):
@@ -160,6 +182,10 @@ class SettingsNode(Node):
         if self.get_parameter(USE_SIM_TIME).value:
             raise StartupError(f'{self.get_name()}: {USE_SIM_TIME} is not supported: the winch '
                                'runs on the system clock')
+        self.set_descriptor(USE_SIM_TIME, ParameterDescriptor(
+            type=Parameter.Type.BOOL.value, read_only=True,
+            description='Always false: the winch runs on the system clock (refused at start and '
+            'while running)'))
         self.add_pre_set_parameters_callback(self._doubles_stay_doubles)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.warnings = ThrottledWarnings(self)
@@ -262,7 +288,7 @@ class SettingsNode(Node):
         expected = Parameter.Type.DOUBLE_ARRAY if isinstance(default, tuple) else (
             Parameter.Type.from_parameter_value(default))
         if default == ():
-            descriptor.read_only = False  # set once declared; refused by _on_set_parameters
+            descriptor.read_only = False  # set once declared, then made read-only (below)
         try:
             if isinstance(default, tuple) and len(value) == 0:
                 # An empty list carries no type, and `[]` in a parameter file (as `ros2 param
@@ -279,8 +305,64 @@ class SettingsNode(Node):
         except (InvalidParameterValueException, InvalidParameterTypeException) as error:
             raise StartupError(f'{self.get_name()}: parameter {name} refused: {error}; it '
                                f'is: {spec.describe()}') from None
+        if not spec.runtime and not self.describe_parameter(name).read_only:
+            # The empty list is set: from now on the parameter says what it is, read-only.
+            final = _descriptor(default, spec)
+            final.type = self.describe_parameter(name).type
+            self.set_descriptor(name, final)
         got = self.get_parameter(name).value
         return default if got is None else (tuple(got) if isinstance(default, tuple) else got)
+
+    def set_parameters(self, parameter_list):
+        """Set each parameter on its own, as rclpy does (see :meth:`set_parameters_atomically`)."""
+        return [self.set_parameters_atomically([parameter]) for parameter in parameter_list]
+
+    def set_parameters_atomically(self, parameter_list):
+        """
+        Set the parameters all at once, as rclpy does; the value a parameter has is always taken.
+
+        A parameter given the value (and type) it already has changes nothing and is never
+        refused, read-only or not (``use_sim_time`` false, a read-only setting's own value: a
+        node's own ``ros2 param dump`` loads back). A read-only one given another value is
+        refused saying so; the others go to rclpy, and so to the settings.
+
+        Raises
+        ------
+        rclpy.exceptions.ParameterNotDeclaredException
+            For a parameter the node does not have, as rclpy raises it.
+
+        """
+        changed = [parameter for parameter in self._doubles_stay_doubles(parameter_list)
+                   if not self._has_value(parameter)]
+        if not changed:
+            return SetParametersResult(successful=True)
+        for parameter in changed:
+            if self.has_parameter(parameter.name) and (
+                    self.describe_parameter(parameter.name).read_only):
+                return SetParametersResult(successful=False,
+                                           reason=self._read_only_reason(parameter.name))
+        return super().set_parameters_atomically(changed)
+
+    def _has_value(self, parameter):
+        # True if `parameter` holds the type and value the node's parameter of that name has.
+        if not self.has_parameter(parameter.name):
+            return False
+        try:
+            current = self.get_parameter(parameter.name)
+        except ParameterUninitializedException:  # declared with a type only, no value yet
+            return False
+        if current.type_ in _ARRAYS and parameter.type_ in _ARRAYS and not len(
+                current.value) and not len(parameter.value):
+            return True  # `[]` carries no type: ros2 param load sends a dumped `[]` as bools
+        return current.type_ == parameter.type_ and _same_value(current.value, parameter.value)
+
+    def _read_only_reason(self, name):
+        if name == USE_SIM_TIME:
+            return USE_SIM_TIME_REFUSED
+        if name in self._owner:
+            return (f'{name} is read-only while the node runs: set it in the parameter file '
+                    'and restart the node')
+        return f'{name} is read-only: it is set when the node starts'
 
     def _doubles_stay_doubles(self, parameters):
         # `ros2 param set NODE move_weight 1` sends an integer; a double setting takes it as
@@ -293,10 +375,8 @@ class SettingsNode(Node):
     def _on_set_parameters(self, parameters):
         changes = {}
         for parameter in parameters:
-            if parameter.name == USE_SIM_TIME:
-                return SetParametersResult(
-                    successful=False, reason=f'{USE_SIM_TIME} cannot change while running: the '
-                    'winch runs on the system clock, and its watchdogs on steady time')
+            if parameter.name == USE_SIM_TIME:  # read-only: refused before, kept as a guard
+                return SetParametersResult(successful=False, reason=USE_SIM_TIME_REFUSED)
             cls = self._owner.get(parameter.name)
             if cls is not None:
                 if not cls.specs()[parameter.name][1].runtime:
