@@ -14,6 +14,10 @@
   <buildtool_depend>python3-setuptools</buildtool_depend>
 
   <exec_depend>ament_index_python</exec_depend>
+  <!-- launch/buoy.launch.py, run by `ros2 launch tether_mpc buoy.launch.py`. -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ros2launch</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>

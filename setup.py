@@ -29,6 +29,7 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/config/casts', glob('config/casts/*.yaml')),
         ('share/' + package_name + '/config/missions', glob('config/missions/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

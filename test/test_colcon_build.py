@@ -58,6 +58,7 @@ def test_colcon_build_installs_executables_and_the_ament_index_marker(tmp_path):
             'tether_mpc').is_file()
     assert (install / 'share' / 'tether_mpc' / 'package.xml').is_file()
     assert (install / 'share' / 'tether_mpc' / 'config' / 'casts' / 'tank.yaml').is_file()
+    assert (install / 'share' / 'tether_mpc' / 'launch' / 'buoy.launch.py').is_file()
     # The installed executable runs from the install tree, config found under share/.
     site = next(install.glob('lib/python3*/site-packages'))
     run = subprocess.run(

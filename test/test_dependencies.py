@@ -55,6 +55,7 @@ PIP_ONLY = {
 }
 # Keys declared for what the package or its tests run rather than import.
 RUN_NOT_IMPORTED = {
+    'ros2launch': 'exec_depend',  # `ros2 launch tether_mpc buoy.launch.py`
     'mosquitto': 'test_depend',  # the real broker the shore tests start
     'python3-colcon-common-extensions': 'test_depend',  # test_colcon_build
 }
