@@ -23,6 +23,7 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
+    package_data={package_name: ['schemas/*.json']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -30,6 +31,7 @@ setup(
         ('share/' + package_name + '/config/casts', glob('config/casts/*.yaml')),
         ('share/' + package_name + '/config/missions', glob('config/missions/*.yaml')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
+        ('share/' + package_name + '/schemas', glob('tether_mpc/schemas/*.json')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -59,8 +59,10 @@ def test_colcon_build_installs_executables_and_the_ament_index_marker(tmp_path):
     assert (install / 'share' / 'tether_mpc' / 'package.xml').is_file()
     assert (install / 'share' / 'tether_mpc' / 'config' / 'casts' / 'tank.yaml').is_file()
     assert (install / 'share' / 'tether_mpc' / 'launch' / 'buoy.launch.py').is_file()
+    assert (install / 'share' / 'tether_mpc' / 'schemas' / 'cast_state.json').is_file()
     # The installed executable runs from the install tree, config found under share/.
     site = next(install.glob('lib/python3*/site-packages'))
+    assert (site / 'tether_mpc' / 'schemas' / 'hold_event.json').is_file()  # package data
     run = subprocess.run(
         [sys.executable, str(executable), '--cast',
          str(install / 'share/tether_mpc/config/casts/tank.yaml'), '--json'],

@@ -60,6 +60,7 @@ from ..core import dmc
 from ..core.gain_estimator import GainSettings
 from ..core.heave import HeaveCompensator
 from ..core.heave import HeaveSettings
+from ..core.messages import controller_status
 from ..core.node_settings import ControllerSupervision
 from ..core.node_settings import NODE_SETTINGS
 from ..core.safety import check_depth
@@ -324,16 +325,11 @@ class DmcControllerNode(SettingsNode):
         self.publish_status()
 
     def publish_status(self):
-        solves = self.controller.solves
-        status = {'state': self.state, 'mode': self.controller.settings.mode,
-                  'steps': self.steps, 'qp_solves': solves['qp'],
-                  'qp_fallbacks': solves['fallback'], 'unconstrained': solves['unconstrained'],
-                  'command_hz': self.command,
-                  'model_gain_m_per_pulse': self.model_gain * self.controller.model_scale,
-                  'gain_frozen': self.gain is None or self.gain.frozen,
-                  'heave_compensation': self.compensating}
-        if self.compensator is not None:
-            status['heave_m'] = self.compensator.model.heave()
+        status = controller_status(
+            self.state, self.controller.settings.mode, self.steps, self.controller.solves,
+            self.command, self.model_gain * self.controller.model_scale,
+            self.gain is None or self.gain.frozen, self.compensating,
+            None if self.compensator is None else self.compensator.model.heave())
         self.status_pub.publish(String(data=json.dumps(status)))
 
     def stop_safely(self):

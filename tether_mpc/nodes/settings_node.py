@@ -50,6 +50,7 @@ from std_msgs.msg import String
 from .clock import STEADY_CLOCK
 from .qos import RESULT_QOS
 from .throttle import ThrottledWarnings
+from ..core.messages import command_result
 from ..core.node_settings import NODE_SETTINGS
 from ..core.settings import SettingsError
 from ..io.params import node_parameters
@@ -241,8 +242,7 @@ class SettingsNode(Node):
         """
         count = self._command_counts[command] = self._command_counts.get(command, 0) + 1
         self._result_pub.publish(String(data=json.dumps(
-            {'node': self.get_name(), 'command': command, 'accepted': bool(accepted),
-             'reason': reason, 'count': count, **fields})))
+            command_result(self.get_name(), command, accepted, reason, count, **fields))))
 
     def publishers_of(self, topic):
         """Return the node (``/namespace/name``) of each publisher of ``topic`` in the graph."""
