@@ -88,13 +88,15 @@ def _finished(log):
     return re.findall(r'\[INFO\] \[([a-z_]+)-\d+\]: process has finished', log)
 
 
+@pytest.mark.parametrize('one_process', [False, True], ids=['processes', 'one_process'])
 def test_the_launch_file_starts_a_stack_a_depth_command_moves_and_ctrl_c_stops_motor_first(
-        stacks, tmp_path):
+        stacks, tmp_path, one_process):
     out = tmp_path / 'buoy'
     log = open(tmp_path / 'launch.log', 'w')
     launch = subprocess.Popen(
         [sys.executable, '-c', RUNNER, str(LAUNCH_FILE), 'namespace:=launch_test',
-         f'out:={out}', f'params:={ROOT / "config" / "bench.yaml"}'],
+         f'out:={out}', f'params:={ROOT / "config" / "bench.yaml"}',
+         f'one_process:={str(one_process).lower()}'],
         stdout=log, stderr=subprocess.STDOUT, env=_launch_env(tmp_path),
         start_new_session=True)
     log.close()
@@ -119,8 +121,10 @@ def test_the_launch_file_starts_a_stack_a_depth_command_moves_and_ctrl_c_stops_m
     os.killpg(launch.pid, signal.SIGINT)
     assert launch.wait(timeout=60) == 0, text()
     finished = _finished(text())
-    assert sorted(finished) == sorted(['recorder', 'mission', *NODES]), text()
-    assert finished[0] == 'stepper_pfm' and finished[-1] == 'recorder', finished
+    winch = ['buoy'] if one_process else list(NODES)
+    assert sorted(finished) == sorted(['recorder', 'mission', *winch]), text()
+    assert finished[0] == ('buoy' if one_process else 'stepper_pfm'), finished
+    assert finished[-1] == 'recorder', finished
     assert re.search(r'\[launch_test\.stepper_pfm\]: motor stopped', text()), text()
     assert not processes_of(out), text()
     assert list((out / 'bags').glob('*/*-plan1')), 'no bag of the cast'
