@@ -61,7 +61,8 @@ def ament_prefix(environ=None):
                 return Path(get_package_prefix(PACKAGE))
             except (PackageNotFoundError, OSError):  # OSError: AMENT_PREFIX_PATH unset
                 return None
-    for prefix in (environ or os.environ).get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+    environ = os.environ if environ is None else environ
+    for prefix in environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
         if prefix and (Path(prefix) / AMENT_MARKER).is_file():
             return Path(prefix)
     return None
