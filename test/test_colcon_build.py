@@ -21,6 +21,7 @@ import re
 import shutil
 import subprocess
 import sys
+from xml.etree import ElementTree
 
 import pytest
 
@@ -97,5 +98,12 @@ def test_colcon_build_installs_executables_and_the_ament_index_marker(tmp_path):
                              cwd=tmp_path, env=installed, capture_output=True, text=True,
                              timeout=60)
     assert counted.returncode == 0, counted.stdout + counted.stderr
-    assert re.search(r'Summary: [3-9] tests, 0 errors, 0 failures, 0 skipped', counted.stdout), \
-        counted.stdout
+    assert re.search(r'Summary: \d+ tests, 0 errors, 0 failures', counted.stdout), counted.stdout
+    # The three ran (a module skipped without an optional dependency, test_launch, may add a
+    # skip).
+    ran = {case.get('name') for case in ElementTree.parse(
+        tmp_path / 'build' / 'tether_mpc' / 'pytest.xml').getroot().iter('testcase')
+        if not any(child.tag in ('skipped', 'failure', 'error') for child in case)}
+    assert {'test_use_sim_time_at_start_is_refused_with_a_reason',
+            'test_node_executables_answer_help_and_refuse_stray_arguments',
+            'test_the_first_prefix_that_has_the_package_wins_as_in_the_ament_index'} <= ran, ran
