@@ -27,6 +27,7 @@ import json
 import pytest
 import test_cast_state
 import test_holds
+import test_mission
 from tether_mpc.core.cast_state import cast_state
 from tether_mpc.core.cast_state import parse_cast_state
 from tether_mpc.core.holds import hold_event
@@ -35,6 +36,8 @@ from tether_mpc.core.json_schema import check_schema
 from tether_mpc.core.json_schema import errors
 from tether_mpc.core.messages import command_result
 from tether_mpc.core.messages import controller_status
+from tether_mpc.core.mission import mission_state
+from tether_mpc.core.mission import MissionRunner
 from tether_mpc.core.safety import NO_DEPTH
 from tether_mpc.core.safety import parse_safety
 from tether_mpc.core.safety import safety_state
@@ -106,8 +109,7 @@ def _changed(message, fields):
 
 def test_every_json_string_topic_has_a_schema_installed_with_the_package():
     strings = {topic for topic, (kind, _) in STACK_TOPICS.items() if kind == 'std_msgs/msg/String'}
-    # mission_state (the mission node's progress) has no schema yet.
-    assert set(SCHEMA_FILES) == strings - YAML_TOPICS - {'mission_state'}
+    assert set(SCHEMA_FILES) == strings - YAML_TOPICS
     assert sorted(path.name for path in SCHEMA_DIR.glob('*.json')) == sorted(
         SCHEMA_FILES.values())
     for topic in SCHEMA_FILES:
@@ -203,3 +205,31 @@ def test_the_validator_applies_its_keywords_and_refuses_others():
     for unknown in ({'pattern': 'x'}, {'properties': {'a': {'oneOf': []}}}, {'type': 'int'}):
         with pytest.raises(ValueError, match='unsupported keyword|unknown type'):
             check_schema(unknown)
+
+
+def test_mission_state_through_a_mission_as_the_node_publishes_it():
+    schema = load_schema('mission_state')
+    states = [mission_state(None, test_mission.T0, 5.0)]
+    for mission in (test_mission.mission(), test_mission.mission(count=None)):
+        runner, stack = MissionRunner(mission, test_mission.T0 - 100.0), test_mission.FakeStack()
+        now = test_mission.T0 - 100.0
+        while now <= test_mission.T0 + 1300.0:
+            stack.take(now, runner.step(now, stack.inputs()))
+            states.append(mission_state(runner, now, stack.steady))
+            now += 5.0
+            stack.steady += 5.0
+        runner.stop()  # the endless one stops after its current cast; the other had ended
+        states.append(mission_state(runner, now, stack.steady))
+    kinds = {state['state'] for state in states}
+    assert {'idle', 'waiting', 'running', 'done'} <= kinds, kinds
+    assert any(state.get('current') for state in states)
+    assert any(state.get('last') for state in states)
+    assert any(state.get('slots') is None for state in states if state['state'] != 'idle')
+    for state in states:
+        assert errors(json.loads(json.dumps(state)), schema) == [], state
+    running = next(state for state in states if state.get('current'))
+    assert errors({**running, 'state': 'busy'}, schema)
+    assert errors({**running, 'counts': {'done': 1}}, schema)
+    assert errors({**running, 'current': {**running['current'], 'attempt': 0}}, schema)
+    assert errors({k: v for k, v in running.items() if k != 'next_slot'}, schema)
+    assert errors({**states[0], 'utc': 5}, schema)

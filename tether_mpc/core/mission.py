@@ -839,6 +839,26 @@ class MissionRunner:
                 'holds': state['holds'], 'utc': utc_text(now)}
 
 
+def mission_state(runner, utc, steady):
+    """
+    Return the ``mission_state`` message (a dict; JSON on the topic).
+
+    Parameters
+    ----------
+    runner : MissionRunner or None
+        The mission that runs; None: no mission (state ``idle``).
+    utc : float
+        UTC now, s since 1970.
+    steady : float
+        Steady time now, s (``time.monotonic()``), as the other messages carry it.
+
+    """
+    state = ({'name': '', 'state': IDLE, 'utc': None} if runner is None
+             else runner.describe(utc))
+    state['time'] = float(steady)
+    return state
+
+
 def _digest(text):
     # The planner's plan_digest: how its answer names the plan it answers.
     return hashlib.sha256(text.encode('utf-8', 'surrogatepass')).hexdigest()[:12]

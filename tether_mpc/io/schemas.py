@@ -33,6 +33,7 @@ SCHEMA_FILES = {
     'controller_status': 'controller_status.json',
     'command_result': 'command_result.json',
     'hold_event': 'hold_event.json',
+    'mission_state': 'mission_state.json',
 }
 
 

@@ -53,6 +53,7 @@ from ..core.cast_state import parse_cast_state
 from ..core.holds import parse_hold_event
 from ..core.json_text import json_object
 from ..core.mission import Inputs
+from ..core.mission import mission_state
 from ..core.mission import MissionError
 from ..core.mission import MissionRunner
 from ..core.mission import MissionSettings
@@ -315,11 +316,7 @@ class MissionNode(SettingsNode):
         self._publish_state()
 
     def _publish_state(self):
-        if self.runner is None:
-            state = {'name': '', 'state': 'idle', 'utc': None}
-        else:
-            state = self.runner.describe(time.time())
-        state['time'] = now_seconds(self)
+        state = mission_state(self.runner, time.time(), now_seconds(self))
         self.state_pub.publish(String(data=json.dumps(state)))
 
 
