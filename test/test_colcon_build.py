@@ -21,11 +21,16 @@ import re
 import shutil
 import subprocess
 import sys
+from xml.etree import ElementTree
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 COLCON = Path(sys.executable).with_name('colcon')
+# What `colcon test` runs from the workspace: nodes started from the install tree, one that
+# refuses a parameter and one that answers --help (both ros-marked), and a fast test.
+COLCON_TESTS = ('use_sim_time_at_start or answer_help_and_refuse or '
+                'first_prefix_that_has_the_package')
 
 
 # slow: a whole colcon build; ros: it also starts a node (stepper_pfm) from the install tree.
@@ -54,8 +59,11 @@ def test_colcon_build_installs_executables_and_the_ament_index_marker(tmp_path):
             'tether_mpc').is_file()
     assert (install / 'share' / 'tether_mpc' / 'package.xml').is_file()
     assert (install / 'share' / 'tether_mpc' / 'config' / 'casts' / 'tank.yaml').is_file()
+    assert (install / 'share' / 'tether_mpc' / 'launch' / 'buoy.launch.py').is_file()
+    assert (install / 'share' / 'tether_mpc' / 'schemas' / 'cast_state.json').is_file()
     # The installed executable runs from the install tree, config found under share/.
     site = next(install.glob('lib/python3*/site-packages'))
+    assert (site / 'tether_mpc' / 'schemas' / 'hold_event.json').is_file()  # package data
     run = subprocess.run(
         [sys.executable, str(executable), '--cast',
          str(install / 'share/tether_mpc/config/casts/tank.yaml'), '--json'],
@@ -70,3 +78,32 @@ def test_colcon_build_installs_executables_and_the_ament_index_marker(tmp_path):
         env=dict(env, PYTHONPATH=str(site)), capture_output=True, text=True, timeout=60,
         cwd=tmp_path)
     assert node.returncode == 2 and 'command_timeout' in node.stderr, node.stderr
+
+    # `colcon test` from the workspace, as a ROS user runs it (a few `ros`-marked tests: the
+    # whole suite is run by hand): the harness finds the executables in the install tree by
+    # the ament index, not in a .venv.
+    installed = dict(env, PYTHONPATH=str(site), AMENT_PREFIX_PATH=str(install))
+    found = subprocess.run(
+        [sys.executable, '-c', 'from tether_mpc.stack import executable; '
+         'print(executable("sim_plant"))'],
+        env=installed, capture_output=True, text=True, timeout=60, cwd=source)
+    assert found.stdout.strip() == str(install / 'lib' / 'tether_mpc' / 'sim_plant'), \
+        found.stdout + found.stderr
+    tested = subprocess.run(
+        [str(COLCON), 'test', '--base-paths', 'src', '--event-handlers', 'console_direct-',
+         '--pytest-args', '-k', COLCON_TESTS],
+        cwd=tmp_path, env=installed, capture_output=True, text=True, timeout=600)
+    assert tested.returncode == 0, tested.stdout + tested.stderr
+    counted = subprocess.run([str(COLCON), 'test-result', '--test-result-base', 'build'],
+                             cwd=tmp_path, env=installed, capture_output=True, text=True,
+                             timeout=60)
+    assert counted.returncode == 0, counted.stdout + counted.stderr
+    assert re.search(r'Summary: \d+ tests, 0 errors, 0 failures', counted.stdout), counted.stdout
+    # The three ran (a module skipped without an optional dependency, test_launch, may add a
+    # skip).
+    ran = {case.get('name') for case in ElementTree.parse(
+        tmp_path / 'build' / 'tether_mpc' / 'pytest.xml').getroot().iter('testcase')
+        if not any(child.tag in ('skipped', 'failure', 'error') for child in case)}
+    assert {'test_use_sim_time_at_start_is_refused_with_a_reason',
+            'test_node_executables_answer_help_and_refuse_stray_arguments',
+            'test_the_first_prefix_that_has_the_package_wins_as_in_the_ament_index'} <= ran, ran

@@ -1043,6 +1043,32 @@ class MissionRunner:
                 'clock': state['clock'][-1] if state['clock'] else None}
 
 
+def mission_state(runner, utc, steady, clock=None):
+    """
+    Return the ``mission_state`` message (a dict; JSON on the topic).
+
+    Parameters
+    ----------
+    runner : MissionRunner or None
+        The mission that runs; None: no mission (state ``idle``).
+    utc : float
+        UTC now, s since 1970.
+    steady : float
+        Steady time now, s (``time.monotonic()``), as the other messages carry it.
+    clock : TrustedTime, optional
+        The mission's clock: its source, whether it is trusted and what the schedule is
+        planned from (``clock_source``, ``clock_trusted``, ``clock_basis``).
+
+    """
+    state = ({'name': '', 'state': IDLE, 'utc': None} if runner is None
+             else runner.describe(utc))
+    if clock is not None:
+        state.update(clock_source=clock.source, clock_trusted=bool(clock.trusted),
+                     clock_basis=clock.basis)
+    state['time'] = float(steady)
+    return state
+
+
 def _digest(text):
     # The planner's plan_digest: how its answer names the plan it answers.
     return hashlib.sha256(text.encode('utf-8', 'surrogatepass')).hexdigest()[:12]

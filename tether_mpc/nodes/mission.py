@@ -65,6 +65,7 @@ from ..core.holds import parse_hold_event
 from ..core.holds import redated
 from ..core.json_text import json_object
 from ..core.mission import Inputs
+from ..core.mission import mission_state
 from ..core.mission import MissionError
 from ..core.mission import MissionRunner
 from ..core.mission import MissionSettings
@@ -394,14 +395,7 @@ class MissionNode(SettingsNode):
         self._publish_state()
 
     def _publish_state(self):
-        if self.runner is None:
-            state = {'name': '', 'state': 'idle', 'utc': None}
-        else:
-            state = self.runner.describe(self.utc_or_wall())
-        state['clock_source'] = self.clock.source
-        state['clock_trusted'] = self.clock.trusted
-        state['clock_basis'] = self.clock.basis
-        state['time'] = now_seconds(self)
+        state = mission_state(self.runner, self.utc_or_wall(), now_seconds(self), self.clock)
         self.state_pub.publish(String(data=json.dumps(state)))
 
 
