@@ -24,8 +24,11 @@
        distribution's package is 1.x (Ubuntu 24.04), pip installs the pin of
        requirements/runtime.txt. -->
   <exec_depend>python3-paho-mqtt</exec_depend>
-  <!-- daqp (the QP solver), clarabel (the yardstick tool's QP solver) and rosbags (bag files)
-       have no rosdep keys: pip installs them from requirements/runtime.txt (see the README,
+  <!-- The fleet page ashore (shore serve). -->
+  <exec_depend>python3-aiohttp</exec_depend>
+  <!-- daqp (the QP solver), clarabel (the yardstick tool's QP solver), rosbags (bag files),
+       plotly (the fleet page's plots) and foxglove-sdk (the Foxglove bridge) have no rosdep
+       keys: pip installs them from requirements/runtime.txt (see the README,
        "On a real ROS 2 Jazzy install"). -->
 
   <test_depend>ament_copyright</test_depend>
@@ -35,6 +38,8 @@
   <test_depend>python3-pytest</test_depend>
   <!-- The real MQTT broker the shore tests start (docs/ashore.md). -->
   <test_depend>mosquitto</test_depend>
+  <!-- The fleet page's browser tests drive Debian's chromium and chromium-driver through
+       selenium (pinned in requirements/test.txt); scripts/test.sh installs them as root. -->
 
   <export>
     <build_type>ament_python</build_type>

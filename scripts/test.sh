@@ -35,6 +35,8 @@ done
 ensure_venv test.txt
 # The shore tests start a real Mosquitto broker (docs/ashore.md): root installs it once.
 ensure_mosquitto 'the shore tests' || exit 1
+# The fleet page's tests drive a headless Chromium (test/test_fleet_page.py).
+ensure_chromium 'the fleet page tests' || exit 1
 cd "$TETHER_ROOT"
 if [ -z "$under_load" ]; then
     exec "$TETHER_VENV/bin/python" -m pytest test "${selection[@]}" "$@"

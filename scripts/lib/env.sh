@@ -3,7 +3,8 @@
 # repository root), ROS_AUTOMATIC_DISCOVERY_RANGE (default LOCALHOST) and ROS_DOMAIN_ID
 # (default one of 100..199 picked from the script's pid), both exported. Sets TETHER_ROOT (the
 # repository) and TETHER_VENV; tether_select_executables sets TETHER_MODE, TETHER_LIB and
-# TETHER_PY, tether_argv sets TETHER_ARGV; ensure_mosquitto installs the broker. Functions
+# TETHER_PY, tether_argv sets TETHER_ARGV; ensure_mosquitto installs the broker,
+# ensure_chromium the browser of the fleet page's tests. Functions
 # return non-zero on failure; none exits.
 # shellcheck shell=bash
 
@@ -80,6 +81,22 @@ ensure_mosquitto() {
     echo "Installing mosquitto ($1 needs it) ..." >&2
     apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mosquitto \
         >/dev/null
+}
+
+# ensure_chromium WHY: the same for headless Chromium and its WebDriver (Debian's chromium and
+# chromium-driver), which the fleet page's browser tests drive.
+ensure_chromium() {
+    if command -v chromium >/dev/null 2>&1 && command -v chromedriver >/dev/null 2>&1; then
+        return 0
+    fi
+    if [ "$(id -u)" != 0 ]; then
+        echo "error: $1 needs chromium and chromium-driver; run once as root:" \
+            "apt-get update && apt-get install -y chromium chromium-driver" >&2
+        return 1
+    fi
+    echo "Installing chromium and chromium-driver ($1 needs them) ..." >&2
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium \
+        chromium-driver >/dev/null
 }
 
 tether_select_executables() {

@@ -22,6 +22,9 @@ Usage::
     python -m tether_mpc.tools.shore CONNECTION send BUOY --depth M | --cast FILE | --stop
         | --release | --tare [--timeout S]
     python -m tether_mpc.tools.shore CONNECTION log DIR [--duration S]
+    python -m tether_mpc.tools.shore CONNECTION serve [--log DIR] [--listen ADDRESS]
+        [--web-port P] [--cert FILE --key FILE] [--allow NAMES] [--hours H]
+        [--stale-after S]
     python -m tether_mpc.tools.shore gaps DIR
 
 CONNECTION is ``--host H --port P --ca CA.crt --user NAME --password-file FILE`` (or the
@@ -30,16 +33,20 @@ password is read from its file, never from the command line. ``send`` waits for 
 reply: exit 0 when the command was taken, 1 when refused (the reason on stderr) or when no
 reply came in ``--timeout``. ``log`` writes every buoy's telemetry, events and replies to
 ``DIR/<buoy>/<YYYY-MM-DD>.jsonl`` (UTC day of the message), one JSON object a line,
-deduplicated by sequence number; ``gaps`` lists what is missing. Exit status 2 for bad
-arguments or a connection that cannot be made.
+deduplicated by sequence number; ``gaps`` lists what is missing. ``serve`` is the fleet page
+(tools/fleet_page.py): every buoy live in a browser, read-only, behind a login checked by the
+broker; on 127.0.0.1 unless ``--listen`` says otherwise, and then only over TLS (``--cert``,
+``--key``). Exit status 2 for bad arguments or a connection that cannot be made.
 """
 
 import argparse
+import asyncio
 import datetime
 import json
 import os
 from pathlib import Path
 import signal
+import ssl
 import sys
 import threading
 import time
@@ -121,6 +128,26 @@ def _parser():
     log.add_argument('--client-id', default=None,
                      help='MQTT client id of the log (its queue at the broker while away; '
                      'default tether-log-<user>)')
+    serve = sub.add_parser('serve', help='the fleet page: every buoy live in a browser')
+    serve.add_argument('--log', default=None,
+                       help="the shore log's folder: the hours before the page started and "
+                       "the day's holds")
+    serve.add_argument('--listen', default='127.0.0.1',
+                       help='address the page listens on (default 127.0.0.1; any other '
+                       'needs --cert and --key)')
+    serve.add_argument('--web-port', type=int, default=8443, help='its port (default 8443)')
+    serve.add_argument('--cert', default=None,
+                       help='TLS certificate of the page (PEM; e.g. signed by the CA that '
+                       'tools/broker.py makes)')
+    serve.add_argument('--key', default=None, help="the certificate's private key (PEM)")
+    serve.add_argument('--allow', default=None,
+                       help='accounts that may log in, comma separated: operators and readers '
+                       "(default: the page's own --user); the broker checks the password")
+    serve.add_argument('--hours', type=float, default=3.0,
+                       help='hours of depth and setpoint kept and plotted (default 3)')
+    serve.add_argument('--stale-after', type=float, default=30.0,
+                       help='a buoy silent this many seconds is stale (default 30)')
+    serve.add_argument('--duration', type=float, default=0.0, help='stop after S seconds')
     gaps = sub.add_parser('gaps', help='list what is missing in a log folder (no broker)')
     gaps.add_argument('dir')
     return parser
@@ -380,6 +407,69 @@ def log(options):
     return 0
 
 
+def serve(options):
+    """Serve the fleet page until Ctrl-C, SIGTERM or ``--duration``."""
+    from . import fleet_page  # aiohttp and plotly: only for this action
+    if not 0.0 < options.hours <= 48.0:
+        raise ValueError('--hours: expected more than 0 and at most 48')
+    if not 1.0 <= options.stale_after <= 3600.0:
+        raise ValueError('--stale-after: expected 1 to 3600 s')
+    if (options.cert is None) != (options.key is None):
+        raise ValueError('--cert and --key go together')
+    if options.cert is None and not fleet_page.is_loopback(options.listen):
+        raise ValueError(f'listening on {options.listen} (not loopback) needs TLS: give --cert '
+                         'and --key')
+    context = None
+    if options.cert is not None:
+        context = ssl.create_default_context(ssl.Purpose.CLIENT_AUTH)
+        try:
+            context.load_cert_chain(options.cert, options.key)
+        except (OSError, ssl.SSLError) as error:
+            raise ValueError(f'cannot use --cert/--key: {error}') from None
+    fleet = fleet_page.Fleet(history_s=options.hours * 3600.0,
+                             stale_after=options.stale_after)
+    if options.log:
+        print(f'{fleet.load_log(options.log)} message(s) from the log {options.log}',
+              flush=True)
+    allowed = [check_name(name, 'account') for name in (options.allow or options.user or '')
+               .replace(' ', ',').split(',') if name]
+    login = fleet_page.BrokerLogin(options.host, options.port, options.ca, allowed)
+    app = fleet_page.make_app(fleet, login, tls=context is not None)
+    return asyncio.run(_serve(options, app, context))
+
+
+async def _serve(options, app, context):
+    from aiohttp import web
+    from .fleet_page import feed
+    loop = asyncio.get_running_loop()
+    link, _ = _link(options, f'tether-serve-{options.user}-{os.getpid()}',
+                    tuple(f'{ROOT}/+/{kind}' for kind in FORWARDED + (STATUS,)),
+                    handler=feed(app, loop))
+    runner = web.AppRunner(app, access_log=None, handle_signals=False)
+    try:
+        await runner.setup()
+        site = web.TCPSite(runner, options.listen, options.web_port, ssl_context=context)
+        try:
+            await site.start()
+        except OSError as error:
+            raise LinkError(f'cannot listen on {options.listen}:{options.web_port}: '
+                            f'{error}') from None
+        scheme = 'https' if context is not None else 'http'
+        print(f'fleet page on {scheme}://{options.listen}:{options.web_port}/ (Ctrl-C stops it)',
+              flush=True)
+        stop = asyncio.Event()
+        for number in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(number, stop.set)
+        try:
+            await asyncio.wait_for(stop.wait(), options.duration or None)
+        except asyncio.TimeoutError:
+            pass
+    finally:
+        link.stop()
+        await runner.cleanup()
+    return 0
+
+
 def gaps(options):
     """Print, per buoy, the sequence numbers logged and the ranges missing."""
     found = read_log(options.dir)
@@ -394,7 +484,8 @@ def gaps(options):
 def main(argv=None):
     """Entry point of ``python -m tether_mpc.tools.shore`` (and ``shore``)."""
     options = _parser().parse_args(sys.argv[1:] if argv is None else argv)
-    actions = {'fleet': fleet, 'watch': watch, 'send': send, 'log': log, 'gaps': gaps}
+    actions = {'fleet': fleet, 'watch': watch, 'send': send, 'log': log, 'serve': serve,
+               'gaps': gaps}
     try:
         return actions[options.action](options)
     except (LinkError, ValueError) as error:
