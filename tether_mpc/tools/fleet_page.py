@@ -604,9 +604,15 @@ def make_app(fleet, login, tls=False, sessions=None):
         task = asyncio.create_task(_ticker(app))
         yield
         task.cancel()
+
+    async def end_streams(app):
+        # Before the server waits for its handlers: each event stream ends at once.
         for queue in list(app['clients']):
+            while not queue.empty():
+                queue.get_nowait()
             queue.put_nowait((None, None))
     app.cleanup_ctx.append(background)
+    app.on_shutdown.append(end_streams)
     return app
 
 

@@ -445,7 +445,7 @@ async def _serve(options, app, context):
     link, _ = _link(options, f'tether-serve-{options.user}-{os.getpid()}',
                     tuple(f'{ROOT}/+/{kind}' for kind in FORWARDED + (STATUS,)),
                     handler=feed(app, loop))
-    runner = web.AppRunner(app, access_log=None, handle_signals=False)
+    runner = web.AppRunner(app, access_log=None, handle_signals=False, shutdown_timeout=2.0)
     try:
         await runner.setup()
         site = web.TCPSite(runner, options.listen, options.web_port, ssl_context=context)
