@@ -53,6 +53,7 @@ setup(
             'open_loop = tether_mpc.nodes.open_loop:main',
             'buoy = tether_mpc.nodes.buoy:main',
             'shore_link = tether_mpc.nodes.shore_link:main',
+            'foxglove_bridge = tether_mpc.nodes.foxglove_bridge:main',
             'mission = tether_mpc.nodes.mission:main',
             'shore = tether_mpc.tools.shore:main',
         ],

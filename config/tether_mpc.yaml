@@ -330,3 +330,12 @@
     check_period: 0.1
     # Fraction of the motor speed and acceleration a planned move may use; the rest is left to the controller for disturbances (range 0.05 .. 0.9)
     speed_fraction: 0.8
+
+'/**/foxglove_bridge':
+  ros__parameters:
+    # Address the Foxglove WebSocket server listens on; another than loopback puts the live topics on that network (no login: the protocol has none)
+    foxglove_host: 127.0.0.1
+    # Its TCP port (Foxglove's default 8765); 0: any free one, logged (range 0 .. 65535)
+    foxglove_port: 8765
+    # Topics served, relative to the namespace, separated by spaces or commas: Float64 and String (JSON) topics of the stack
+    foxglove_topics: depth depth_setpoint winch/pulse_rate winch/cable_out cast_state controller_status winch/safety mission_state hold_event

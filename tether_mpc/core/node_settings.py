@@ -210,6 +210,25 @@ class ShoreLinkSettings(Settings):
         'oldest are dropped, and counted', low=10, high=10000000)
 
 
+# What the Foxglove bridge serves by default: what a person watching the winch wants to see.
+FOXGLOVE_TOPICS = ('depth depth_setpoint winch/pulse_rate winch/cable_out cast_state '
+                   'controller_status winch/safety mission_state hold_event')
+
+
+@dataclass(frozen=True)
+class FoxgloveSettings(Settings):
+    """Where the optional Foxglove bridge listens, and which of the stack's topics it serves."""
+
+    foxglove_host: str = setting(
+        '127.0.0.1', '', 'Address the Foxglove WebSocket server listens on; another than '
+        'loopback puts the live topics on that network (no login: the protocol has none)')
+    foxglove_port: int = setting(8765, '', "Its TCP port (Foxglove's default 8765); 0: any "
+                                 'free one, logged', low=0, high=65535)
+    foxglove_topics: str = setting(
+        FOXGLOVE_TOPICS, '', 'Topics served, relative to the namespace, separated by spaces '
+        'or commas: Float64 and String (JSON) topics of the stack')
+
+
 # The settings classes each node declares as parameters, in declaration order. The winch limits
 # are shared (the /** section); sim_plant's DepthSettings describe the simulated water.
 NODE_SETTINGS = {
@@ -227,6 +246,7 @@ NODE_SETTINGS = {
     'shore_link': (MqttSettings, ShoreLinkSettings, DepthEnvelope, WinchLimits,
                    TrajectorySettings),
     'mission': (MissionSettings, DepthEnvelope, WinchLimits, TrajectorySettings, StateSettings),
+    'foxglove_bridge': (FoxgloveSettings,),
 }
 # The settings several nodes share: a parameter file holds them once, in its /** section.
 SHARED_SETTINGS = (WinchLimits, DepthEnvelope, StateSettings)
