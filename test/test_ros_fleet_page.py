@@ -25,6 +25,7 @@ from pathlib import Path
 import shutil
 
 import pytest
+from std_msgs.msg import String
 from test_fleet_page import browser  # noqa: F401 (a fixture)
 from test_fleet_page import log_in
 from test_fleet_page import Page
@@ -35,6 +36,7 @@ from test_fleet_page import wait
 from test_ros_shore import BENCH
 from test_ros_shore import CAST
 from test_ros_shore import shore
+from tether_mpc.nodes.qos import LATCHED_QOS
 from tether_mpc.stack import NODES
 from tether_mpc.stack import scaled
 from tether_mpc.tools.broker import Broker
@@ -60,13 +62,14 @@ def test_an_operator_watches_a_cast_and_a_buoy_lost_in_chromium(
     broker = Broker(tmp_path / 'broker', buoys=('b1', 'b2'), operators=('operator',),
                     readers=('shore',)).start()
     runs = {}
+    probes = {}
     for buoy in ('b1', 'b2'):
         sets = [f'shore_link.mqtt_port={broker.port}', f'shore_link.mqtt_ca_file={broker.ca}',
                 f'shore_link.mqtt_password_file={broker.secret(buoy)}',
                 f'shore_link.outbox_path={tmp_path / (buoy + ".sqlite3")}',
                 'shore_link.telemetry_period=0.5', 'shore_link.reconnect_max=1.0']
-        runs[buoy] = start_stack(f'/{buoy}', nodes=NODES + ('shore_link',), params=[BENCH],
-                                 sets=sets, one_process=True)[0]
+        runs[buoy], probes[buoy] = start_stack(f'/{buoy}', nodes=NODES + ('shore_link',),
+                                               params=[BENCH], sets=sets, one_process=True)
     page = None
     try:
         page = Page(broker, tmp_path)
@@ -75,6 +78,11 @@ def test_an_operator_watches_a_cast_and_a_buoy_lost_in_chromium(
         log_in(browser, page.url, 'operator', password(broker, 'operator'))
         assert wait(lambda: row_state(browser, 'b1') == row_state(browser, 'b2') == 'live',
                     scaled(60)), runs['b1'].log('shore_link')
+        # A mission's state (no mission node here: the probe says it) reaches the page too.
+        mission = probes['b1'].publisher(String, 'mission_state', LATCHED_QOS)
+        mission.publish(String(data='{"name": "night", "state": "running", "utc": null}'))
+        assert wait(lambda: browser.find_element('css selector', '#row-b1 .mission').text
+                    == 'running', scaled(20)), runs['b1'].log('shore_link')
         cast = tmp_path / 'cast.yaml'
         cast.write_text(CAST)
         sent = shore(broker, 'operator', 'send', 'b1', '--cast', str(cast))

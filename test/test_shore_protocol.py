@@ -167,7 +167,11 @@ def test_telemetry_is_compact_and_carries_the_sequence_number():
     # Cellular data costs money: the summary stays about 170 bytes.
     assert len(encode(message)) < 200
     empty = telemetry(1, NOW)
-    assert empty['depth'] is None and empty['cast'] is None
+    assert empty['depth'] is None and empty['cast'] is None and empty['mission'] is None
+    with_mission = telemetry(123456, NOW, 3.51234, 3.5, cast, {'state': 'ok', 'latched': False},
+                             {'state': 'running', 'command_hz': 12.345},
+                             mission={'state': 'running', 'name': 'x' * 100})
+    assert with_mission['mission'] == 'running' and len(encode(with_mission)) < 200
 
 
 def test_a_reply_names_the_command_it_answers():

@@ -304,7 +304,7 @@ def _round(value, decimals):
 
 
 def telemetry(seq, now, depth=None, setpoint=None, cast=None, safety=None, controller=None,
-              dropped=0):
+              dropped=0, mission=None):
     """
     Build the compact telemetry summary.
 
@@ -324,13 +324,16 @@ def telemetry(seq, now, depth=None, setpoint=None, cast=None, safety=None, contr
         The newest ``controller_status`` object (``state``, ``command_hz``).
     dropped : int
         Messages the outbox has dropped so far (full while the link was down).
+    mission : dict, optional
+        The newest ``mission_state`` object (``state``), when a mission node runs.
 
     Returns
     -------
     dict
         ``seq``, ``t`` (s), ``depth``, ``sp`` (m), ``cast`` (state), ``plan``, ``seg``
         (segment/segments), ``safety`` (state), ``latched``, ``ctrl`` (state), ``hz`` (the
-        commanded pulse rate, Hz, positive paying out) and ``dropped``.
+        commanded pulse rate, Hz, positive paying out), ``dropped`` and ``mission`` (the
+        mission's state, or None: no mission node heard).
 
     """
     cast = cast or {}
@@ -344,7 +347,9 @@ def telemetry(seq, now, depth=None, setpoint=None, cast=None, safety=None, contr
             'safety': safety.get('state'), 'latched': safety.get('latched'),
             'ctrl': controller.get('state'),
             'hz': _round(rate, 1) if isinstance(rate, (int, float)) else None,
-            'dropped': int(dropped)}
+            'dropped': int(dropped),
+            'mission': shorten(mission['state'], 20) if isinstance(
+                (mission or {}).get('state'), str) else None}
 
 
 def encode(message):

@@ -187,6 +187,7 @@ class ShoreLinkNode(SettingsNode):
         self.cast = None
         self.safety = None
         self.controller = None
+        self.mission = None
         self.hold = None  # (plan, segment) of the hold in progress, to say it began once
         self._pending = []  # commands published on ROS, waiting for their node's answer
         self._command_pubs = {
@@ -199,6 +200,7 @@ class ShoreLinkNode(SettingsNode):
         self.create_subscription(String, 'cast_state', self.on_cast_state, LATCHED_QOS)
         self.create_subscription(String, 'winch/safety', self.on_safety, LATCHED_QOS)
         self.create_subscription(String, 'controller_status', self.on_controller, LATCHED_QOS)
+        self.create_subscription(String, 'mission_state', self.on_mission, LATCHED_QOS)
         self.create_subscription(String, 'command_result', self.on_result, RESULT_QOS)
         self.create_subscription(String, 'hold_event', self.on_hold_event, RESULT_QOS)
         self._telemetry_timer = self.create_timer(shore.telemetry_period, self.send_telemetry)
@@ -231,7 +233,7 @@ class ShoreLinkNode(SettingsNode):
     def send_telemetry(self):
         self._queue(TELEMETRY, lambda seq, dropped: encode(telemetry(
             seq, time.time(), self.depth, self.setpoint, self.cast, self.safety,
-            self.controller, dropped)), retain=True)
+            self.controller, dropped, self.mission)), retain=True)
 
     def _checked_depth(self, message, what):
         """Return the depth a message carries (m), or None, refused with a warning."""
@@ -299,6 +301,14 @@ class ShoreLinkNode(SettingsNode):
                   and math.isfinite(rate))
         self.controller = {'state': str(status.get('state'))[:60],
                            'command_hz': float(rate) if finite else None}
+
+    def on_mission(self, message):
+        state = _json_object(message.data)
+        if state is None or not isinstance(state.get('state'), str):
+            self.warnings.warn('mission_state', 'mission_state refused: not a JSON object with '
+                               'a state')
+            return
+        self.mission = {'state': state['state']}
 
     # The link ----------------------------------------------------------------------------
     def pump(self):

@@ -245,7 +245,8 @@ class Fleet:
                 'link': (state.status or {}).get('state'),
                 'age_s': None if t is None else round(now - t, 1),
                 'cast': data.get('cast'), 'plan': data.get('plan'), 'seg': data.get('seg'),
-                'ctrl': data.get('ctrl'), 'hz': data.get('hz'),
+                'mission': data.get('mission'), 'ctrl': data.get('ctrl'),
+                'hz': data.get('hz'),
                 'depth': data.get('depth'), 'sp': data.get('sp'),
                 'safety': data.get('safety') or safety.get('state'),
                 'latched': bool(data.get('latched') if 'latched' in data
@@ -658,7 +659,8 @@ text-align:left}
 <form method="post" action="/logout">logged in as <b id="who">{user}</b>
  <button type="submit">Log out</button> <span id="stream">connecting...</span></form>
 <table id="fleet"><thead><tr><th>buoy</th><th>state</th><th>seen s ago</th><th>cast</th>
-<th>plan/seg</th><th>controller</th><th>depth m</th><th>setpoint m</th><th>pulse Hz</th>
+<th>plan/seg</th><th>mission</th><th>controller</th><th>depth m</th><th>setpoint m</th>
+<th>pulse Hz</th>
 <th>safety</th><th>latched</th><th>last holds (MSE m&sup2;)</th></tr></thead>
 <tbody></tbody></table>
 <h2>Depth and setpoint, last hours</h2><div class="plots" id="plots"></div>
@@ -702,6 +704,7 @@ function drawRow(row) {
   cell(tr, fmt(row.age_s, 1));
   cell(tr, text(row.cast));
   cell(tr, text(row.plan) + ' / ' + text(row.seg));
+  cell(tr, text(row.mission), 'mission');
   cell(tr, text(row.ctrl));
   cell(tr, fmt(row.depth), 'depth');
   cell(tr, fmt(row.sp), 'sp');
