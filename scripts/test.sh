@@ -35,9 +35,11 @@ done
 ensure_venv test.txt
 # Debian packages, installed by root once: the shore tests start a real Mosquitto broker
 # (docs/ashore.md), the clock tests move a node's clock with libfaketime (docs/unattended.md),
-# the firmware tests build the boards' firmware and run it under simavr.
-ensure_debian_packages 'the shore, clock and firmware tests' "${TETHER_BROKER_PACKAGES[@]}" \
-    "${TETHER_CLOCK_PACKAGES[@]}" "${TETHER_FIRMWARE_PACKAGES[@]}" || exit 1
+# the firmware tests build the boards' firmware and run it under simavr, the fleet page's tests
+# drive a headless Chromium (test/test_fleet_page.py).
+ensure_debian_packages 'the shore, clock, firmware and fleet page tests' \
+    "${TETHER_BROKER_PACKAGES[@]}" "${TETHER_CLOCK_PACKAGES[@]}" \
+    "${TETHER_FIRMWARE_PACKAGES[@]}" "${TETHER_BROWSER_PACKAGES[@]}" || exit 1
 cd "$TETHER_ROOT"
 if [ -z "$under_load" ]; then
     exec "$TETHER_VENV/bin/python" -m pytest test "${selection[@]}" "$@"

@@ -45,6 +45,7 @@ ROSDEP_KEYS = {
     'pytest': 'python3-pytest',
     'catkin_pkg': 'python3-catkin-pkg',
     'setuptools': 'python3-setuptools',
+    'aiohttp': 'python3-aiohttp',
 }
 # Imports without a rosdep key: pip installs the pin of the requirements file named.
 PIP_ONLY = {
@@ -52,7 +53,11 @@ PIP_ONLY = {
     'clarabel': 'runtime.txt',
     'rosbags': 'runtime.txt',
     'mcap': 'test.txt',
+    'foxglove': 'runtime.txt',
+    'selenium': 'test.txt',
 }
+# Where the distribution pip installs is not named as the module imported.
+DISTRIBUTIONS = {'foxglove': 'foxglove-sdk'}
 # Keys declared for what the package or its tests run rather than import.
 RUN_NOT_IMPORTED = {
     'ros2launch': 'exec_depend',  # `ros2 launch tether_mpc buoy.launch.py`
@@ -103,6 +108,10 @@ def _pinned(requirements):
     return {match.lower() for match in re.findall(r'^([A-Za-z0-9_.-]+)==', text, re.M)}
 
 
+def _distribution(name):
+    return DISTRIBUTIONS.get(name, name)
+
+
 def _keys(found):
     return {ROSDEP_KEYS.get(name, name) for name in found if name not in PIP_ONLY}
 
@@ -124,7 +133,7 @@ def test_every_import_of_the_package_is_an_exec_depend_or_pinned_for_pip():
                and PIP_ONLY.get(name) != 'runtime.txt'}
     assert not missing, f'imported by the package, not an exec_depend: {missing}'
     unpinned = sorted(name for name in found if name in PIP_ONLY
-                      and name not in _pinned(PIP_ONLY[name]))
+                      and _distribution(name) not in _pinned(PIP_ONLY[name]))
     assert not unpinned, f'pip-only, not pinned in requirements/: {unpinned}'
 
 
@@ -140,7 +149,7 @@ def test_every_import_of_the_tests_is_declared_and_test_only_ones_are_test_depen
     wrong_kind = sorted(_keys(found) - package - declared['test_depend'])
     assert not wrong_kind, f'imported by the tests only, not test_depends: {wrong_kind}'
     unpinned = sorted(name for name in found if name in PIP_ONLY
-                      and name not in _pinned('test.txt') | _pinned(PIP_ONLY[name]))
+                      and _distribution(name) not in _pinned('test.txt') | _pinned(PIP_ONLY[name]))
     assert not unpinned, f'pip-only, not pinned in requirements/: {unpinned}'
 
 
@@ -166,4 +175,4 @@ def test_the_readme_states_the_mapping_of_imports_to_keys_and_pins():
 
 @pytest.mark.parametrize('name', sorted(PIP_ONLY))
 def test_a_pip_only_dependency_is_pinned_where_the_table_says(name):
-    assert name in _pinned(PIP_ONLY[name])
+    assert _distribution(name) in _pinned(PIP_ONLY[name])

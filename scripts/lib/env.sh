@@ -90,6 +90,9 @@ TETHER_CLOCK_PACKAGES=(faketime)
 TETHER_FIRMWARE_PACKAGES=(arduino-mk arduino-core-avr gcc-avr avr-libc simavr libsimavr-dev
                           libsimavrparts1 libelf-dev gcc make)
 
+# Headless Chromium and its WebDriver, which the fleet page's browser tests drive.
+TETHER_BROWSER_PACKAGES=(chromium chromium-driver)
+
 ensure_mosquitto() { ensure_debian_packages "$1" "${TETHER_BROKER_PACKAGES[@]}"; }
 ensure_firmware_tools() { ensure_debian_packages "$1" "${TETHER_FIRMWARE_PACKAGES[@]}"; }
 
