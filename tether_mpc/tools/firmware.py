@@ -29,6 +29,8 @@ with the ``sim_plant`` parameters; the plant's depth, as pressure, is what the M
 on the firmware's I2C bus converts next (raw D1/D2 for the board's PROM). SIGUSR2 catches the
 payload fast (the drum turns, the depth stays) or frees it again; SIGUSR1 unplugs the stepper
 UART's port for 1.5 s (its pseudo-terminal closed, then a new one linked), as the emulator's.
+The log says, in the simulated CPU's time, when a port was unplugged and came back, the first
+line the host sent after it came back, and each time the driver was energised or released.
 """
 
 import argparse
@@ -113,6 +115,11 @@ class Harness:
         self.received = []       # (uart, time s, line) the host's lines reaching the UARTs
         self.behind = []         # (time s, ms) the simulation fell behind real time
         self.plugs = []          # (uart, time s, plugged) the ports unplugged and back
+        # What a bench log says even without ``record``: (time s, text) of each port
+        # unplugged and back, the first line the host sent after a port came back, and each
+        # change of ENA; taken (and emptied) by :meth:`take_notes`.
+        self.notes = []
+        self._replugged = set()  # the UARTs back whose host has sent no line yet
         self.dir = 0
         self.ena = 1
         self.net_steps = 0       # signed, the pulses given while the driver was energised
@@ -142,16 +149,29 @@ class Harness:
                     if kind == 'D':
                         self.dir = int(level)
                     else:
+                        if int(level) != self.ena:
+                            self.notes.append((int(cycle) / CPU_HZ, 'stepper driver ' + (
+                                'released (ENA high)' if int(level) else 'energised (ENA low)')))
                         self.ena = int(level)
                     if self.record:
                         (self.dir_changes if kind == 'D' else self.ena_changes).append(
                             (int(cycle) / CPU_HZ, int(level)))
-                elif kind == 'L' and self.record:
+                elif kind == 'L':
                     uart, cycle, text = (rest.split(' ', 2) + [''])[:3]
-                    self.received.append((uart, int(cycle) / CPU_HZ, text))
+                    if uart in self._replugged:
+                        self._replugged.discard(uart)
+                        self.notes.append((int(cycle) / CPU_HZ, f'UART{uart}: the first line '
+                                                                f'after it came back: {text}'))
+                    if self.record:
+                        self.received.append((uart, int(cycle) / CPU_HZ, text))
                 elif kind == 'P':
                     uart, cycle, plugged = rest.split()
                     self.plugs.append((uart, int(cycle) / CPU_HZ, plugged == '1'))
+                    if plugged == '1':
+                        self._replugged.add(uart)
+                    self.notes.append((int(cycle) / CPU_HZ, f'UART{uart} ' + (
+                        'plugged back in (a new pseudo-terminal)' if plugged == '1'
+                        else 'unplugged (its pseudo-terminal closed)')))
                 elif kind == 'B':
                     cycle, ms = rest.split()
                     self.behind.append((int(cycle) / CPU_HZ, float(ms)))
@@ -179,6 +199,12 @@ class Harness:
     def unplug(self, uart, seconds):
         """Unplug UART ``uart`` (0 or 1) for ``seconds``: its pty closed, then a new one."""
         self.command(f'U {int(uart)} {float(seconds)}')
+
+    def take_notes(self):
+        """Return the notes (``(time s, text)``) since the last call."""
+        with self.lock:
+            notes, self.notes = self.notes, []
+        return notes
 
     def take_steps(self):
         """Return the net pulses since the last call (driver energised only)."""
@@ -261,6 +287,8 @@ class FirmwareBoards:
                 self.plant.held = not self.plant.held
                 print(f'fault: payload {"held fast" if self.plant.held else "free"}',
                       flush=True)
+            for at, text in self.harness.take_notes():
+                print(f'{at:.3f} s (board time): {text}', flush=True)
             time.sleep(max(0.0, next_at - time.monotonic()))
             now = time.monotonic()
             self.step(now - last)
