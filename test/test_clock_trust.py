@@ -14,14 +14,24 @@
 
 """Trusted time: the wall clock believed when it may be, steady time before, steps told."""
 
+import datetime
+
 import pytest
 from tether_mpc.core.clock_trust import ClockSettings
+from tether_mpc.core.clock_trust import KEPT_CHANGES
 from tether_mpc.core.clock_trust import LOWER_BOUND
 from tether_mpc.core.clock_trust import NONE
 from tether_mpc.core.clock_trust import SAME_BOOT
+from tether_mpc.core.clock_trust import SYSTEM
+from tether_mpc.core.clock_trust import TRUSTED
 from tether_mpc.core.clock_trust import TrustedTime
 from tether_mpc.core.clock_trust import WALL
+from tether_mpc.core.disk import day_folder
+from tether_mpc.core.holds import dated_by_start
+from tether_mpc.core.holds import hold_event
 from tether_mpc.core.settings import SettingsError
+from tether_mpc.io.daily import append_hold
+from tether_mpc.io.daily import day_of
 from tether_mpc.io.system_clock import boot_id
 from tether_mpc.io.system_clock import clock_synchronised
 
@@ -96,3 +106,60 @@ def test_unsound_kept_anchors_are_ignored_and_the_system_is_asked(tmp_path):
     assert clock_synchronised(str(marker)) is True
     assert clock_synchronised(str(tmp_path / 'none')) in (True, False)
     assert isinstance(boot_id(), str) and boot_id(str(tmp_path / 'none')) == ''
+
+
+@pytest.mark.parametrize('step, hold_day, other_day', [
+    (+600.0, '2026-03-01', '2026-03-02'),   # the hold starts 23:59:50; after the step: 00:10
+    (-900.0, '2026-03-02', '2026-03-01'),   # it starts 00:04:50; after the step: 23:50
+])
+def test_a_hold_across_a_clock_step_at_midnight_is_in_the_day_of_its_bag(
+        tmp_path, step, hold_day, other_day):
+    # Under clock_source trusted the wall clock is believed, steps too; the recorder names the
+    # bag by the trusted time when the cast starts, the planner dates the hold by the wall
+    # clock when it publishes, after the step: the mission node dates it by its start.
+    midnight = datetime.datetime(2026, 3, 2, tzinfo=datetime.timezone.utc).timestamp()
+    start_utc = midnight - 10.0 if step > 0 else midnight + 290.0
+    clock = TrustedTime(TRUSTED, 60.0)
+    offset = start_utc - 1040.0  # UTC minus steady before the step; the hold starts at 1040 s
+    events = [clock.update(steady + offset, steady) for steady in (1000.0, 1020.0, 1040.0, 1060.0)]
+    assert [[e['event'] for e in got] for got in events] == [['clock_trusted'], [], [], []]
+    bag_day = day_folder(clock.now - 30.0)  # the cast (and its bag) began 30 s before
+    assert bag_day == hold_day
+    events = clock.update(1070.0 + offset + step, 1070.0)  # the step, mid-hold
+    assert [e['event'] for e in events] == ['clock_step']
+    stepped = offset + step
+    for steady in (1080.0, 1090.0):
+        assert clock.update(steady + stepped, steady) == []
+    record = {'event': 'hold', 'plan': 3, 'segment': 2, 'source': 'mission',
+              'target_depth': 4.0, 'start': 1040.0, 'end': 1090.0, 'settled': 1050.0,
+              'ended': 'time', 'settle': True, 'mean_depth': 4.01, 'std_depth': 0.01,
+              'min_depth': 3.99, 'max_depth': 4.03, 'samples': 1000}
+    published = hold_event(record, 1090.5, stepped)
+    assert day_of(published['start']) == other_day  # as the planner dates it: the other day
+    event = dated_by_start(published, stepped, clock.utc_at)
+    assert event['start'] == pytest.approx(start_utc)
+    assert event['end'] - event['start'] == pytest.approx(50.0)  # steady durations kept
+    assert event['settled'] - event['start'] == pytest.approx(10.0)
+    assert append_hold(tmp_path, event, station='b1') == tmp_path / hold_day / 'holds.csv'
+    assert not (tmp_path / other_day).exists()
+    # A hold wholly after the step is dated by the stepped clock; without a step, unmoved.
+    later = hold_event({**record, 'start': 1100.0, 'end': 1110.0, 'settled': None},
+                       1110.5, stepped)
+    assert dated_by_start(later, stepped, clock.utc_at) is later
+    assert clock.utc_at(1100.0) == pytest.approx(1100.0 + stepped)
+    assert clock.utc_at(1060.0) == pytest.approx(1060.0 + offset)
+
+
+def test_the_steps_kept_for_dating_are_bounded_and_a_lower_bound_then_trusted_is_one():
+    clock = TrustedTime(SYSTEM, 60.0, kept={'utc': 1.7e9, 'steady': 10.0, 'boot': 'old'},
+                        boot='new')
+    clock.update(1.0e9 + 5.0, 5.0)  # before sync: the kept time plus the time since boot
+    assert clock.basis == LOWER_BOUND and clock.changes == []
+    clock.update(1.8e9, 6.0, synchronised=True)  # trusted: the time acted on steps
+    assert len(clock.changes) == 1
+    assert clock.utc_at(5.5) == pytest.approx(1.7e9 + 5.5)  # as it was planned then
+    assert clock.utc_at(6.5) == pytest.approx(1.8e9 + 0.5)
+    for n in range(KEPT_CHANGES + 5):
+        clock.update(1.8e9 + 1000.0 * (n + 1), 7.0 + n, synchronised=True)
+    assert len(clock.changes) == KEPT_CHANGES
+    assert TrustedTime(SYSTEM, 60.0).utc_at(1.0) is None  # nothing to act on

@@ -50,6 +50,7 @@ WALL = 'wall clock'
 SAME_BOOT = 'steady time since the last trusted time (this boot)'
 LOWER_BOUND = 'the last trusted time kept plus the time since this boot (a lower bound)'
 NONE = 'no trusted time yet'
+KEPT_CHANGES = 16  # steps of the time acted on kept for utc_at (a hold spans at most a few)
 
 
 @dataclass(frozen=True)
@@ -115,6 +116,10 @@ class TrustedTime:
         believed in this boot); False with a lower bound or with nothing.
     basis : str
         How ``now`` was found (for the logs and ``mission_state``).
+    changes : list of (float, float)
+        The last :data:`KEPT_CHANGES` steps of the time to act on against steady time (larger
+        than ``max_jump``): the steady time of each, and UTC minus steady time before it, so
+        that :meth:`utc_at` dates an earlier moment by the time acted on then.
 
     """
 
@@ -133,6 +138,8 @@ class TrustedTime:
         self.now = None
         self.trusted = False
         self.basis = NONE
+        self.changes = []
+        self._mapping = None  # now minus steady at the last update
 
     def update(self, wall, steady, synchronised=False):
         """
@@ -148,6 +155,33 @@ class TrustedTime:
             time kept.
 
         """
+        events = self._update(wall, steady, synchronised)
+        mapping = None if self.now is None else self.now - steady
+        if mapping is not None and self._mapping is not None and \
+                abs(mapping - self._mapping) > self.max_jump:
+            self.changes.append((float(steady), self._mapping))
+            del self.changes[:-KEPT_CHANGES]
+        if mapping is not None:
+            self._mapping = mapping
+        return events
+
+    def utc_at(self, then):
+        """
+        Return the UTC time acted on at steady time ``then`` (s), as of the last update.
+
+        Across a step of the time to act on (a wall clock stepped under ``trusted``, the clock
+        trusted after a lower bound) a moment before the step keeps the time it had then: a
+        hold that started at 23:59:50 before a +600 s step is of that day, as its bag is. None
+        when there is no time to act on.
+        """
+        for changed, mapping in self.changes:
+            if then < changed:
+                return then + mapping
+        if self.now is None:
+            return None
+        return then + self._mapping
+
+    def _update(self, wall, steady, synchronised):
         events = []
         wall_offset = wall - steady
         if self._wall_offset is not None and abs(wall_offset - self._wall_offset) > \
@@ -206,5 +240,5 @@ class TrustedTime:
         return {'utc': steady + self.offset, 'steady': steady, 'boot': self.boot}
 
 
-__all__ = ['CLOCK_SOURCES', 'ClockSettings', 'LOWER_BOUND', 'NONE', 'SAME_BOOT', 'SYSTEM',
-           'TRUSTED', 'TrustedTime', 'WALL', 'parse_anchor', 'utc_label']
+__all__ = ['CLOCK_SOURCES', 'ClockSettings', 'KEPT_CHANGES', 'LOWER_BOUND', 'NONE', 'SAME_BOOT',
+           'SYSTEM', 'TRUSTED', 'TrustedTime', 'WALL', 'parse_anchor', 'utc_label']

@@ -327,6 +327,36 @@ def redated(event, shift):
     return moved
 
 
+def dated_by_start(event, wall_offset, utc_at):
+    """
+    Return a hold event dated by the trusted time of its start (the day of its bag).
+
+    Parameters
+    ----------
+    event : dict
+        A ``hold`` event, its UTC times from the wall clock when published (:func:`hold_event`).
+    wall_offset : float
+        UTC minus steady time of that wall clock (``time.time() - time.monotonic()``), s.
+    utc_at : callable
+        Steady time (s) to the trusted UTC time acted on then, or None
+        (:meth:`tether_mpc.core.clock_trust.TrustedTime.utc_at`).
+
+    Returns
+    -------
+    dict
+        ``event`` with its start, end and settled times moved alike (its durations kept) so
+        that its start is the trusted time of then: a hold that started at 23:59:50 and ended
+        after a +600 s step of the clock is of that day, as the bag it was recorded in. The
+        event itself when no trusted time is known or it differs by under 1 s.
+
+    """
+    start = float(event['start'])
+    trusted = utc_at(start - wall_offset)
+    if trusted is None or abs(trusted - start) <= 1.0:
+        return event
+    return redated(event, trusted - start)
+
+
 def hold_event_text(record, now, wall_offset):
     """Return the JSON text of :func:`hold_event`."""
     return json.dumps(hold_event(record, now, wall_offset), allow_nan=False)

@@ -61,8 +61,8 @@ from ..core.clock_trust import ClockSettings
 from ..core.clock_trust import SYSTEM
 from ..core.clock_trust import TrustedTime
 from ..core.clock_trust import utc_label
+from ..core.holds import dated_by_start
 from ..core.holds import parse_hold_event
-from ..core.holds import redated
 from ..core.json_text import json_object
 from ..core.mission import Inputs
 from ..core.mission import MissionError
@@ -228,10 +228,11 @@ class MissionNode(SettingsNode):
         data_dir = self.settings[MissionSettings].data_dir
         if not data_dir:
             return
-        now = self.utc()
-        if now is not None and abs(now - time.time()) > 1.0:
-            # The planner dated it by the wall clock; the rows go by the trusted time.
-            event = redated(event, now - time.time())
+        if self.utc() is not None:
+            # The planner dated it by the wall clock when it published; the rows go by the
+            # trusted time of the hold's start (across a step since: the time of then, the
+            # day of its bag).
+            event = dated_by_start(event, time.time() - now_seconds(self), self.clock.utc_at)
         try:
             path = append_hold(
                 data_dir, event, station=self.get_namespace().strip('/').split('/')[-1] or 'buoy')
