@@ -12,7 +12,7 @@ Start one buoy's stack (simulated plant, the emulated boards, or the boards), un
                         [--out DIR] [--emulate | --firmware | --no-sim-plant] [--one-process]
                         [--mission FILE] [--state-dir DIR] [--data-dir DIR]
                         [--no-recorder] [--no-mission] [--log-stdout]
-                        [--log-max-mb MB] [--log-keep N]
+                        [--log-max-mb MB] [--log-keep N] [--recorder-retry S]
 
 Then, from another shell: scripts/send.sh [--namespace NS] --depth 2.0 (or --cast FILE).
 Logs go to DIR/logs (default DIR: out/buoys/<namespace>; a previous run's, if any, are moved to
@@ -34,15 +34,16 @@ DIR/data).
 Ctrl-C (or SIGTERM) stops the motor first. If a node exits, the rest are stopped (motor first)
 and the script exits 1 naming it; if only the recorder or the mission node exits, the winch
 goes on without it (recorder.on_failure says whether the recorder stops the winch first). A
-recorder that exits 3 (a bag it could not write: a full disk) is started again 30 s later (then
-60 s, ... at most 10 min apart while it keeps failing); it records again once the free space is
-above recorder.min_free_space plus free_space_margin.
+recorder that exits 3 (a bag it could not write: a full disk) is started again S s later
+(--recorder-retry S, default 30; then 2 S, 4 S, ... at most 10 min apart while it keeps
+failing); it records again once the free space is above recorder.min_free_space plus
+free_space_margin.
 EOF_USAGE
     exit 2
 }
 
 STACK_MISSION=1 STACK_MISSION_FILE="" STACK_STATE_DIR="" STACK_DATA_DIR="" no_sim_plant=0
-log_max_mb=10 log_keep=4
+log_max_mb=10 log_keep=4 recorder_retry=30
 while [ $# -gt 0 ]; do
     stack_common_option "$@"
     if [ "$STACK_SHIFT" -gt 0 ]; then shift "$STACK_SHIFT"; continue; fi
@@ -59,12 +60,16 @@ while [ $# -gt 0 ]; do
         --log-stdout) STACK_LOG_STDOUT=1; shift ;;
         --log-max-mb) log_max_mb="${2:?--log-max-mb needs a size in MB}"; shift 2 ;;
         --log-keep) log_keep="${2:?--log-keep needs a count}"; shift 2 ;;
+        --recorder-retry) recorder_retry="${2:?--recorder-retry needs seconds}"; shift 2 ;;
         -h|--help) usage ;;
         *) echo "start_buoy.sh: unknown argument $1" >&2; usage ;;
     esac
 done
 if ! [[ "$log_max_mb" =~ ^[0-9]+(\.[0-9]+)?$ ]] || ! [[ "$log_keep" =~ ^[1-9][0-9]?$ ]]; then
     echo "start_buoy.sh: --log-max-mb needs a size in MB, --log-keep a count 1 .. 99" >&2; exit 2
+fi
+if ! [[ "$recorder_retry" =~ ^[1-9][0-9]{0,2}$ ]] || [ "$recorder_retry" -gt 600 ]; then
+    echo "start_buoy.sh: --recorder-retry needs whole seconds 1 .. 600" >&2; exit 2
 fi
 log_max_bytes="$(awk -v mb="$log_max_mb" 'BEGIN { printf "%d", mb * 1048576 }')"
 if [ "$STACK_MISSION" = 0 ] && [ -n "$STACK_MISSION_FILE" ]; then
@@ -119,7 +124,7 @@ echo "  scripts/send.sh$ns_flag --cast config/casts/shallow.yaml --wait"
 echo "State kept in $STACK_STATE_DIR; bags in $STACK_BAG; hold files in $STACK_DATA_DIR."
 echo "Ctrl-C here stops the motor, then every node."
 where() { [ "${STACK_LOG_STDOUT:-0}" = 1 ] && echo "above" || echo "$STACK_OUT/logs/$1.log"; }
-checks=0 recorder_due="" recorder_wait=30
+checks=0 recorder_due="" recorder_wait="$recorder_retry"
 while true; do
     while stack_running; do
         sleep 0.5
